@@ -3,7 +3,8 @@
 Usage: ``python benchmarks/deploy_loop.py [--seconds 60] [--write-docs]``
 
 Two processes, as on the robot computer: ``vllsa sim-leg --clock lockstep`` in
-a subprocess on one end of a socat pty pair (python-can ``serial`` interface),
+a subprocess on one end of a socat pty pair (``--interface``: ``vllsa_serial``,
+the buffered serial bus of :mod:`vllsa_gym.deploy.serial_bus`, or python-can's ``serial``),
 the deploy runtime in this process on the other end with its real-time clock
 (absolute 1 ms deadlines, sleep-then-spin, SCHED_FIFO and a CPU pin when
 permitted), running the VS policy for ``--seconds`` (hopping again and again).
@@ -30,7 +31,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from vllsa_gym.deploy.bus import open_bus
+from vllsa_gym.deploy.bus import SERIAL_INTERFACES, open_bus
 from vllsa_gym.deploy.logs import FrameLog, TraceLog
 from vllsa_gym.deploy.policies import load_policy
 from vllsa_gym.deploy.runtime import DeployRuntime, RuntimeConfig
@@ -83,6 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--spin-window-us", type=float, default=DEFAULT_SPIN_WINDOW_S * 1e6,
                         help="spin window before each deadline [µs]")
     parser.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO / a CPU pin")
+    parser.add_argument("--interface", choices=sorted(SERIAL_INTERFACES), default="vllsa_serial",
+                        help="python-can interface on both ends of the pty pair (default vllsa_serial, the "
+                             "buffered one; serial: python-can's own)")
     parser.add_argument("--write-docs", action="store_true", help=f"write the result into {_DOCS}")
     args = parser.parse_args(argv)
     bare_s = args.seconds if args.bare_seconds is None else args.bare_seconds
@@ -95,8 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         print("real-time: " + (report.describe() if report else "not requested"), flush=True)
         floor_before = bare_loop(bare_s / 2, RealtimeClock(spin_window_s=spin))
         socat, a, b = _start_pty_pair(folder)
-        bus = open_bus("serial", str(a), receive_timeout=0.0)  # open at once: socat drops a side nobody holds
-        leg = subprocess.Popen([sys.executable, "-m", "vllsa_gym.cli", "sim-leg", "--interface", "serial",
+        bus = open_bus(args.interface, str(a), receive_timeout=0.0)  # at once: socat drops a side nobody holds
+        leg = subprocess.Popen([sys.executable, "-m", "vllsa_gym.cli", "sim-leg", "--interface", args.interface,
                                 "--channel", str(b), "--clock", "lockstep"],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
@@ -104,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
                                    fault_hold_time=args.seconds, listen_time=0.0, limits=_TIMING_ONLY_LIMITS)
             runtime = DeployRuntime(bus, load_policy("vs"), RealtimeClock(spin_window_s=spin), config,
                                     FrameLog(folder / "frames.asc"), TraceLog(folder / "trace.csv"))
-            print(f"deploy loop for {args.seconds:g} s against the sim-leg (lockstep, serial over socat) ...",
+            print(f"deploy loop for {args.seconds:g} s against the sim-leg (lockstep, {args.interface} over socat) ...",
                   flush=True)
             result = runtime.run()
             bus.shutdown()
@@ -162,16 +166,16 @@ def main(argv: list[str] | None = None) -> int:
     print(table)
     print("\nsim-leg: " + leg_out.strip().replace("\n", "\n  "))
     if args.write_docs:
-        _write_docs(table, command)
+        _write_docs(table, command, args.interface)
         print(f"\nwrote the '{_SECTION}' section of {_DOCS}")
     return 0
 
 
-def _write_docs(table: str, command: str) -> None:
+def _write_docs(table: str, command: str, interface: str) -> None:
     body = (f"{_SECTION}\n\n`{command.strip()}` ({time.strftime('%Y-%m-%d')}). The deploy runtime "
             "(`vllsa_gym.deploy.runtime`, real-time clock: absolute 1 ms deadlines, sleep then spin) runs the VS "
             "policy against `vllsa sim-leg --clock lockstep` in a second process over a socat pty pair "
-            "(python-can `serial`); the bare loop is the same clock with no work, half before and half after. "
+            f"(python-can interface `{interface}`); the bare loop is the same clock with no work, half before and half after. "
             "Lateness = wake-up time − deadline. A deadline is missed when a tick's command goes out after the "
             "next tick's deadline (or a whole period is skipped).\n\n" + table + "\n")
     text = _DOCS.read_text(encoding="utf-8") if _DOCS.exists() else "# Performance\n"

@@ -3,11 +3,13 @@
 ``open_bus("socketcan", "can0")`` is the robot's default.  Without SocketCAN
 (tests, a laptop) python-can's ``virtual`` interface connects buses of one
 process, and its ``serial`` interface connects two processes through a pty pair
-made by ``socat pty,raw,echo=0,link=A pty,raw,echo=0,link=B``.
+made by ``socat pty,raw,echo=0,link=A pty,raw,echo=0,link=B``;
+``vllsa_serial`` (:mod:`vllsa_gym.deploy.serial_bus`) is the same wire format
+with a quarter of the receive cost.
 
-The serial interface ignores ``recv``'s timeout and uses the port's: the loop
-opens it with ``timeout=0`` (non-blocking reads); the simulated leg in lockstep
-may open it with a short blocking timeout instead.
+The stock serial interface ignores ``recv``'s timeout and uses the port's: the
+loop opens it with ``timeout=0`` (non-blocking reads); the simulated leg in
+lockstep may open it with a short blocking timeout instead.
 """
 
 from __future__ import annotations
@@ -29,6 +31,9 @@ BITRATE_INTERFACES = frozenset({"pcan", "kvaser", "vector", "ixxat", "slcan", "g
 """Interfaces whose driver takes a ``bitrate`` (SocketCAN's is set with ``ip link``)."""
 CONFIG_SECTION = "default"
 """Section of a python-can config file read by default."""
+SERIAL_INTERFACES = frozenset({"serial", "vllsa_serial"})
+"""python-can's serial interface and its buffered variant (:mod:`vllsa_gym.deploy.serial_bus`): both take
+the port's read ``timeout`` and need pyserial."""
 
 
 class BusConfigError(ValueError):
@@ -84,7 +89,7 @@ def bus_kwargs(interface: str | None = None, channel: str | None = None, config_
             raise BusConfigError(f"CAN interface {name!r} needs a channel (--channel or channel = in the config)")
     if name in BITRATE_INTERFACES:
         config.setdefault("bitrate", DEFAULT_BITRATE)
-    if name == "serial" and receive_timeout is not None:
+    if name in SERIAL_INTERFACES and receive_timeout is not None:
         config["timeout"] = receive_timeout
     for key in ("bitrate", "baudrate"):
         if key in config:
@@ -110,7 +115,7 @@ def open_bus(interface: str | None = None, channel: str | None = None, config_fi
         return can.Bus(**kwargs)
     except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
         hint = ""
-        if kwargs["interface"] == "serial" and isinstance(exc, can.CanInterfaceNotImplementedError):
-            hint = " (python-can's serial interface needs the pyserial package: pip install pyserial)"
+        if kwargs["interface"] in SERIAL_INTERFACES and isinstance(exc, can.CanInterfaceNotImplementedError):
+            hint = f" (the {kwargs['interface']} interface needs the pyserial package: pip install pyserial)"
         raise BusConfigError(f"could not open CAN interface {kwargs['interface']!r} channel "
                              f"{kwargs.get('channel')!r}: {type(exc).__name__}: {exc}{hint}") from None

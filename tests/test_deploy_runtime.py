@@ -505,7 +505,8 @@ def test_two_processes_over_serial_hop(pty_pair, tmp_path):
     a, b = pty_pair
     leg = _start_sim_leg(b)
     try:
-        deploy = _vllsa("deploy", "--policy", "vs", "--interface", "serial", "--channel", str(a), "--clock",
+        # the controller on the buffered serial bus, the leg on python-can's own: the same wire format
+        deploy = _vllsa("deploy", "--policy", "vs", "--interface", "vllsa_serial", "--channel", str(a), "--clock",
                         "lockstep", "--startup-timeout", "20", "--log-dir", str(tmp_path / "run"))
         out, _ = deploy.communicate(timeout=120)
     finally:
