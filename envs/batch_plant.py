@@ -48,13 +48,13 @@ _SLIDER_FIELDS = ("x", "v", "force_limit", "direction")  # SliderState arrays
 _OUTPUTS = ("hip_height", "foot_height", "foot_in_contact", "touches_obstacle")  # copied-out batch outputs
 
 
-def batch_model(mount: str) -> mujoco.MjModel:
+def batch_model(mount: str, knee_range: tuple[float, float] | None = None) -> mujoco.MjModel:
     """The model of ``mount`` ("inplace" or "boom") with the two contact sensors added at the end.
 
-    Everything else (bodies, joints, indices, options) is that of
+    Everything else (bodies, joints, indices, options, the knee range [rad]) is that of
     :func:`vllsa_gym.envs.models.load_model`, so :class:`ModelIndices` agree.
     """
-    spec = load_spec(mount)
+    spec = load_spec(mount, knee_range=knee_range)
     geom = mujoco.mjtObj.mjOBJ_GEOM
     intprm = [_CONTACT_FOUND, _CONTACT_REDUCE_NONE, _CONTACT_NUM]
     spec.add_sensor(name=FOOT_FLOOR_SENSOR, type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=geom, objname="foot",
@@ -72,7 +72,7 @@ class BatchLegPlant:
     Args:
         mount: ``"inplace"`` or ``"boom"``.
         n: number of simulations N (≥ 1).
-        params: robot parameters (spring, slider, motors), shared by all rows.
+        params: robot parameters (spring, slider, motors, the knee's range), shared by all rows.
         vllsa_connected: False disconnects the spring from the knee (dMD).
         substeps: MuJoCo steps per control tick (that of the single plant).
         control_dt: control period [s].
@@ -81,7 +81,7 @@ class BatchLegPlant:
 
     def __init__(self, mount: str, n: int, params: RobotParams, vllsa_connected: bool, substeps: int,
                  control_dt: float, nthread: int = 0):
-        self.model = batch_model(mount)
+        self.model = batch_model(mount, params.leg.knee_range)
         self.idx = ModelIndices.from_model(self.model)
         self.n = int(n)
         self.params = params

@@ -66,6 +66,7 @@ as in-place.
 | ``collision_penalty`` | 1.0 | penalty for touching the obstacle (boom) |
 | ``sim2real`` | ``Sim2RealOptions()`` | latency, noise, randomisation (all off) |
 | ``params`` | ``RobotParams()`` | the robot's calibrated parameters |
+| ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad]; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
 | ``record_ticks`` | False | keep a per-tick trace, :meth:`LegHopEnv.rollout` |
 | ``render_mode`` | None | ``"rgb_array"`` (headless: MUJOCO_GL=egl or osmesa) |
 | ``width``, ``height`` | 640, 480 | image size of ``rgb_array`` |
@@ -87,7 +88,7 @@ from gymnasium import spaces
 
 from vllsa_gym.actions import DEFAULT_N_LEVELS, DEFAULT_VMC_RESIDUAL, Targets
 from vllsa_gym.envs.action_modes import ActionAdapter
-from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH
+from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, check_range
 from vllsa_gym.envs.plant import LegPlant
 from vllsa_gym.envs.sim2real import DelayLine, ModelRandomizer, Sim2RealOptions, sample_params
 from vllsa_gym.envs.trace import TickTrace
@@ -96,6 +97,7 @@ from vllsa_gym.kinematics import inverse_kinematics
 from vllsa_gym.observation import OBS_BOUND, OBS_SIZE, build_observation
 from vllsa_gym.params import RobotParams
 from vllsa_gym.phases import Phase
+from vllsa_gym.vmc import gain_set, initial_crouch_depth
 
 CONTROL_DT = 1e-3  # control tick [s], the CAN rate of the paper's leg
 FALL_HIP_HEIGHT = 0.2  # boom: hip below this height [m] counts as a fall
@@ -117,7 +119,8 @@ class LegHopEnv(gym.Env):
                  max_time: float | None = None, vllsa_connected: bool = True, energy_weight: float = 1e-3,
                  lift_weight: float = 1.0, progress_weight: float = 1.0, clearance_bonus: float = 1.0,
                  collision_penalty: float = 1.0, sim2real: Sim2RealOptions | None = None,
-                 params: RobotParams | None = None, record_ticks: bool = False, render_mode: str | None = None,
+                 params: RobotParams | None = None, knee_range: tuple[float, float] | None = None,
+                 record_ticks: bool = False, render_mode: str | None = None,
                  width: int = 640, height: int = 480, **unknown):
         if unknown:
             valid = sorted(p for p in inspect.signature(LegHopEnv.__init__).parameters if p not in ("self", "unknown"))
@@ -134,6 +137,9 @@ class LegHopEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode={render_mode!r} is not valid; valid: None or 'rgb_array'")
         self.params = params if params is not None else RobotParams()
+        if knee_range is not None:
+            lo, hi = check_range("knee_range", knee_range, 0.0, np.pi)
+            self.params = replace(self.params, leg=replace(self.params.leg, theta_K_min=lo, theta_K_max=hi))
         self.sim2real = sim2real if sim2real is not None else Sim2RealOptions()
         self.decimation = int(decimation)
         self.reset_noise_scale = float(reset_noise_scale)
@@ -149,7 +155,8 @@ class LegHopEnv(gym.Env):
         self._renderer = None
 
         self.plant = LegPlant(self.mount, self.params, self.vllsa_connected, CONTROL_DT)
-        self.controller = HopController(self.gains_name, self.params, n_hops=self.n_hops,
+        gains = replace(gain_set(self.gains_name), h_0=initial_crouch_depth(self.params.leg))
+        self.controller = HopController(gains, self.params, n_hops=self.n_hops,
                                         vllsa_connected=self.vllsa_connected, dt=CONTROL_DT)
         self.actions = ActionAdapter(action_mode, self.controller.x_low, self.controller.x_high, n_levels, vmc_residual)
         self.action_mode = action_mode

@@ -177,7 +177,8 @@ def model_path(name: str) -> Path:
     return ASSETS_DIR / f"{name}.xml"
 
 
-def _check_range(label: str, value, low: float, high: float) -> tuple[float, float]:
+def check_range(label: str, value, low: float, high: float) -> tuple[float, float]:
+    """``value`` as a pair (lo, hi) [rad] with ``low`` <= lo < hi <= ``high``; a ValueError naming ``label`` otherwise."""
     try:
         lo, hi = (float(v) for v in value)
     except (TypeError, ValueError):
@@ -211,11 +212,23 @@ def quiet_empty_prefix():
         mujoco.set_mju_user_warning(previous)
 
 
-def load_spec(name: str) -> mujoco.MjSpec:
-    """The editable :class:`mujoco.MjSpec` of scene ``name`` (leg attached)."""
+def load_spec(
+    name: str,
+    *,
+    knee_range: tuple[float, float] | None = None,
+    hip_range: tuple[float, float] | None = None,
+) -> mujoco.MjSpec:
+    """The editable :class:`mujoco.MjSpec` of scene ``name`` (leg attached), joint ranges as in :func:`load_model`."""
+    knee = check_range("knee_range", knee_range, 0.0, math.pi) if knee_range is not None else None
+    hip = check_range("hip_range", hip_range, -math.pi, math.pi) if hip_range is not None else None
     path = model_path(name)
     with quiet_empty_prefix():
-        return mujoco.MjSpec.from_file(str(path))
+        spec = mujoco.MjSpec.from_file(str(path))
+    if knee is not None:
+        spec.joint("knee").range = list(knee)
+    if hip is not None:
+        spec.joint("hip").range = list(hip)
+    return spec
 
 
 def load_model(
@@ -237,12 +250,6 @@ def load_model(
         ValueError: unknown ``name`` (the message lists the valid ones) or a bad range.
         FileNotFoundError: an asset file is missing.
     """
-    knee = _check_range("knee_range", knee_range, 0.0, math.pi) if knee_range is not None else None
-    hip = _check_range("hip_range", hip_range, -math.pi, math.pi) if hip_range is not None else None
-    spec = load_spec(name)
-    if knee is not None:
-        spec.joint("knee").range = list(knee)
-    if hip is not None:
-        spec.joint("hip").range = list(hip)
+    spec = load_spec(name, knee_range=knee_range, hip_range=hip_range)
     with quiet_empty_prefix():
         return spec.compile()

@@ -67,14 +67,15 @@ class LegPlant:
         params: robot parameters (spring, slider, motors).
         vllsa_connected: False disconnects the spring from the knee (dMD).
         control_dt: control period [s]; a whole number of physics steps.
-        knee_range: mechanical θ_K range [rad] (default Table I, 50°-110°).
+
+    The knee's mechanical stop is ``params.leg``'s θ_K range (Table I: 50°-110°).
     """
 
     def __init__(self, mount: str = "inplace", params: RobotParams | None = None, vllsa_connected: bool = True,
-                 control_dt: float = 1e-3, knee_range: tuple[float, float] | None = None):
+                 control_dt: float = 1e-3):
         self.params = params if params is not None else RobotParams()
         self.mount = mount
-        self.model = load_model(mount, knee_range=knee_range)
+        self.model = load_model(mount, knee_range=self.params.leg.knee_range)
         self.data = mujoco.MjData(self.model)
         self.idx = ModelIndices.from_model(self.model)
         ratio = control_dt / self.model.opt.timestep

@@ -85,7 +85,7 @@ class _LegEngine:
         self.controller = ctl = ref.controller
         self.plant = BatchLegPlant(ref.mount, n, ref.params, ref.vllsa_connected, ref.plant.substeps, CONTROL_DT,
                                    nthread)
-        self.machine = HopPhaseMachine(ctl.gains, n_legs=n, dt=CONTROL_DT, n_hops=ref.n_hops)
+        self.machine = HopPhaseMachine(ctl.gains, n_legs=n, dt=CONTROL_DT, n_hops=ref.n_hops, leg=ref.params.leg)
         self._tolerance = ref.params.slider.tolerance
         spring = ref.params.spring
         self._theta0, self._i, self._q_max = spring.theta0, spring.i, spring.q_max

@@ -11,9 +11,12 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 import vllsa_gym.envs  # noqa: F401  (registers the ids)
 from vllsa_gym.envs import LEG_ENV_IDS as ENV_IDS
 from vllsa_gym.envs.action_modes import ACTION_MODES
+from vllsa_gym.envs.models import KNEE_RANGE_RETRACT
 from vllsa_gym.envs.plant import LegPlant
 from vllsa_gym.envs.sim2real import Sim2RealOptions
+from vllsa_gym.params import LegParams
 from vllsa_gym.phases import Phase
+from vllsa_gym.vmc import initial_crouch_depth
 
 SHORT = dict(max_time=0.8, settle_time=0.05)  # short episodes for the contract tests
 
@@ -135,6 +138,27 @@ def test_in_place_hop_phase_order_and_info():
     assert info["stiffness"] == pytest.approx(24.0, rel=1e-6)  # the in-place high setting
 
 
+def test_knee_range_widens_the_stop_and_deepens_the_crouch():
+    wide = gym.make("vllsa_gym/InPlaceHop-v0", knee_range=KNEE_RANGE_RETRACT, record_ticks=True).unwrapped
+    table = gym.make("vllsa_gym/InPlaceHop-v0", record_ticks=True).unwrapped
+    for env, (lo, hi) in ((wide, KNEE_RANGE_RETRACT), (table, LegParams().knee_range)):
+        np.testing.assert_allclose(env.plant.model.jnt_range[env.plant.model.joint("knee").id], (lo, hi))
+        _, info = env.reset(seed=0)
+        h0 = env.controller.gains.h_0
+        assert h0 == initial_crouch_depth(env.params.leg)
+        done = False
+        while not done:
+            _, _, term, trunc, info = env.step(1)
+            done = term or trunc
+        trace = env.rollout()
+        start = np.flatnonzero(trace["phase"] != int(Phase.INITIAL))[0]
+        theta = trace["theta_K"][start]
+        assert 2 * math.cos(theta / 2) * LegParams().L_T == pytest.approx(h0, abs=0.01)  # crouched at r_0
+        assert trace["theta_K"].max() <= hi + math.radians(3)  # the stop holds (a soft limit: ~2° at landing)
+    assert wide.controller.gains.h_0 < table.controller.gains.h_0 - 0.1  # 50°-140°: h_0 = 0.26 m, not 0.42 m
+    assert wide.rollout()["theta_K"].max() > math.radians(115)  # retracts past Table I's 110°
+
+
 def test_vllsa_disconnected_means_no_spring_torque():
     env = gym.make("vllsa_gym/InPlaceHop-v0", vllsa_connected=False, **SHORT)
     env.reset(seed=0)
@@ -205,6 +229,8 @@ def test_reset_option_for_the_initial_stiffness():
     (dict(n_levels=1, action_mode="levels"), r"n_levels=1"),
     (dict(energy_weight=float("nan")), r"energy_weight=nan"),
     (dict(sim2real=None, max_time=-1.0), r"max_time=-1.0"),
+    (dict(knee_range=(2.0, 1.0)), r"knee_range \(2.0, 1.0\) rad is invalid; valid: 0.0000 <= low < high"),
+    (dict(knee_range="wide"), r"knee_range must be a pair"),
 ])
 def test_bad_keywords(kwargs, match):
     with pytest.raises(ValueError, match=match):

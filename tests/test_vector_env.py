@@ -9,6 +9,7 @@ from gymnasium.vector import AutoresetMode
 
 import vllsa_gym.envs  # noqa: F401  (registers the ids)
 from vllsa_gym.envs import LEG_ENV_IDS as ENV_IDS
+from vllsa_gym.envs.models import KNEE_RANGE_RETRACT
 from vllsa_gym.envs.sim2real import Sim2RealOptions
 from vllsa_gym.envs.vector_env import BoomHopVectorEnv, InPlaceHopVectorEnv
 
@@ -97,6 +98,10 @@ def test_inplace_vector_equals_singles_over_episodes_with_autoreset():
 
 def test_boom_vector_equals_singles_with_residual_actions():
     assert _run_against_singles("vllsa_gym/BoomHop-v0", 70, action_mode="stiffness+vmc", max_time=0.5, **FAST) >= N
+
+
+def test_vector_equals_singles_with_a_widened_knee_range():
+    assert _run_against_singles("vllsa_gym/InPlaceHop-v0", 60, max_time=0.6, knee_range=KNEE_RANGE_RETRACT, **FAST)
 
 
 def test_autoreset_is_next_step():

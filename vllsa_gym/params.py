@@ -38,6 +38,11 @@ class LegParams:
     g: float = 9.81
     """g, gravitational acceleration [m/s²]."""
 
+    @property
+    def knee_range(self) -> tuple[float, float]:
+        """(θ_K,min, θ_K,max), the knee's mechanical range [rad]."""
+        return (self.theta_K_min, self.theta_K_max)
+
 
 @dataclass(frozen=True)
 class VLLSAParams:

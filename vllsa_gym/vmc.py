@@ -169,13 +169,27 @@ class HopGainSet:
         return (self.d_r, self.h_r)
 
 
+TABLE_I_CROUCH_DEPTH = 0.420
+"""h_0 of Table I's leg [m] (chosen, docs/model.md): θ_K = 2·acos(h_0 / (L_T + L_S)) = 106.26°."""
+CROUCH_MARGIN = LegParams().theta_K_max - 2.0 * math.acos(TABLE_I_CROUCH_DEPTH / (LegParams().L_T + LegParams().L_S))
+"""How far short of the knee stop θ_K,max the initial crouch r_0 sits [rad] (3.74°, from Table I's h_0)."""
+
+
+def initial_crouch_depth(leg: LegParams) -> float:
+    """h_0 [m] of the initial stance r_0 = (0, h_0): the foot under the hip, the knee :data:`CROUCH_MARGIN`
+    short of ``leg.theta_K_max``, h_0 = 2·L·cos(θ_K / 2) for L_T = L_S = L (the general two-link form:
+    h_0 = √(L_T² + L_S² + 2·L_T·L_S·cos θ_K)), rounded to 0.1 mm.  Table I's leg: :data:`TABLE_I_CROUCH_DEPTH`."""
+    theta_K = leg.theta_K_max - CROUCH_MARGIN
+    return round(math.sqrt(leg.L_T**2 + leg.L_S**2 + 2.0 * leg.L_T * leg.L_S * math.cos(theta_K)), 4)
+
+
 IN_PLACE_GAINS = HopGainSet(
     name="in_place",
     track=VMCGains(kp_d=100.0, kp_h=2000.0, kd_d=10.0, kd_h=20.0),
     landing=VMCGains(kp_d=100.0, kp_h=200.0, kd_d=10.0, kd_h=10.0),
     d_0=0.0,
-    h_0=0.420,  # chosen: the deep crouch, 4° short of the knee stop (docs/model.md)
-    d_e=0.0,
+    h_0=TABLE_I_CROUCH_DEPTH,  # chosen: the deep crouch (docs/model.md); an env with another knee
+    d_e=0.0,                   # range sets initial_crouch_depth(leg)
     h_e=0.500,
     d_r=0.0,
     h_r=0.255,
@@ -188,7 +202,7 @@ BOOM_GAINS = HopGainSet(
     track=VMCGains(kp_d=800.0, kp_h=800.0, kd_d=5.0, kd_h=5.0),
     landing=VMCGains(kp_d=300.0, kp_h=300.0, kd_d=10.0, kd_h=10.0),
     d_0=0.0,
-    h_0=0.420,  # chosen: the deep crouch, 4° short of the knee stop (docs/model.md)
+    h_0=TABLE_I_CROUCH_DEPTH,  # chosen: the deep crouch (docs/model.md)
     # the paper's 200 / 100 mm, with the sign of our d (forward = direction of travel):
     # pushing off with the foot ahead of the hip would drive the leg backwards, so the
     # paper's x axis must point against the travel (docs/model.md)
