@@ -53,7 +53,8 @@ def _fail(command: str, err: Exception) -> SystemExit:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from vllsa_gym.agents.config import AgentConfigError, parse_env_kwargs
+    from vllsa_gym.agents.config import AgentConfigError
+    from vllsa_gym.cli_kwargs import parse_env_kwargs
     from vllsa_gym.agents.runs import AgentFileError
     from vllsa_gym.agents.train import TrainRequest, train
 
@@ -64,7 +65,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                            eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
                            runs_dir=Path(args.runs_dir), progress=not args.no_progress)
         run = train(req)
-    except (AgentConfigError, AgentFileError) as err:
+    except (AgentConfigError, AgentFileError, ValueError) as err:
         raise _fail("train", err) from None
     except KeyboardInterrupt as err:
         print(f"\nvllsa train: {err}")

@@ -158,17 +158,3 @@ def _schedule(value):
         start = float(value[len(_LINEAR_PREFIX):])
         return lambda progress_remaining: progress_remaining * start
     return value
-
-
-def parse_env_kwargs(items: list[str] | None) -> dict:
-    """``NAME=VALUE`` strings (VALUE a Python literal, else a string) as a dict."""
-    result = {}
-    for item in items or []:
-        name, sep, value = item.partition("=")
-        if not sep or not name.isidentifier():
-            raise AgentConfigError(f"--env-kwarg {item!r} is not valid; valid: NAME=VALUE, e.g. energy_weight=0.005")
-        try:
-            result[name] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            result[name] = value
-    return result

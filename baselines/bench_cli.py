@@ -36,6 +36,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="out/bench", help="folder for episodes.jsonl and the plots (default: %(default)s)")
     p.add_argument("--resume", action="store_true", help="continue the episodes already in OUT/episodes.jsonl")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--env-kwarg", action="append", metavar="NAME=VALUE",
+                   help="keyword argument for every env (VALUE a Python literal; repeatable), e.g. "
+                        "knee_range=(0.8727,2.4435); use a fresh --out (--resume does not tell kwargs apart)")
 
 
 def _specs(names, agents=(), zoo=False):
@@ -78,6 +81,7 @@ def _check_envs(env_ids):
 
 def _run(args, episodes_default: int):
     from vllsa_gym.baselines.bench import run_bench, summarize
+    from vllsa_gym.cli_kwargs import parse_env_kwargs
 
     env_ids = tuple(args.env or DEFAULT_ENVS)
     _check_envs(env_ids)
@@ -92,7 +96,8 @@ def _run(args, episodes_default: int):
     out = Path(args.out)
     try:
         results = run_bench(env_ids, specs, episodes, out, resume=args.resume, progress=not args.no_progress,
-                            record_dir=_path(args, "record"), rerun_path=_path(args, "rerun"))
+                            env_kwargs=parse_env_kwargs(args.env_kwarg), record_dir=_path(args, "record"),
+                            rerun_path=_path(args, "rerun"))
     except ValueError as err:
         raise SystemExit(f"vllsa: {err}") from None
     return results, summarize(results), out, episodes
@@ -128,6 +133,7 @@ def _cmd_reproduce(args) -> int:
     args.policy = ["dMD", "cLS", "cHS", "VS"]
     _, summary, out, episodes = _run(args, DEFAULT_EPISODES)
     command = "vllsa reproduce" + (f" --episodes {args.episodes}" if args.episodes else "")
+    command += "".join(f" --env-kwarg '{item}'" for item in args.env_kwarg or ())
     text = report(summary, command, episodes) + "\n## Bench tables\n\n" + markdown(summary) + "\n"
     target = Path(args.report)
     target.parent.mkdir(parents=True, exist_ok=True)

@@ -7,6 +7,7 @@ import sys
 import pytest
 
 from vllsa_gym.cli import main
+from vllsa_gym.cli_kwargs import parse_env_kwargs
 
 HEAVY = ("mujoco", "torch", "stable_baselines3", "gymnasium", "rerun", "casadi", "matplotlib", "scipy")
 
@@ -53,3 +54,22 @@ def test_bad_command_line_names_the_problem(args, message):
     result = run_vllsa(*args, check=False)
     assert result.returncode == 2
     assert message in result.stderr
+
+
+def test_env_kwargs_parse_literals_and_name_bad_items():
+    assert parse_env_kwargs(["knee_range=(0.9, 2.4)", "energy_weight=0.005", "action_mode=binary"]) == {
+        "knee_range": (0.9, 2.4), "energy_weight": 0.005, "action_mode": "binary"}
+    with pytest.raises(ValueError, match=r"--env-kwarg 'knee_range' is not valid; valid: NAME=VALUE"):
+        parse_env_kwargs(["knee_range"])
+
+
+def test_bench_passes_env_kwargs_to_every_env(tmp_path):
+    out = run_vllsa("bench", "--env", "vllsa_gym/InPlaceHop-v0", "--policy", "cHS", "--episodes", "1", "--no-zoo",
+                    "--no-progress", "--out", str(tmp_path), "--json", str(tmp_path / "b.json"),
+                    "--env-kwarg", "knee_range=(0.872665,2.443461)").stdout
+    assert "| cHS |" in out
+    lift = json.loads((tmp_path / "b.json").read_text())["episodes"][0]["lift"]
+    assert lift > 0.3  # the widened knee crouches to 0.26 m and tucks past 110°: Table I's leg lifts 0.15 m
+    bad = run_vllsa("bench", "--env", "vllsa_gym/InPlaceHop-v0", "--policy", "cHS", "--episodes", "1",
+                    "--no-zoo", "--out", str(tmp_path / "bad"), "--env-kwarg", "knee_range=(2,1)", check=False)
+    assert bad.returncode != 0 and "knee_range (2, 1) rad is invalid" in bad.stderr
