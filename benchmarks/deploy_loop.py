@@ -71,6 +71,21 @@ def _start_pty_pair(folder: Path) -> tuple[subprocess.Popen, Path, Path]:
     return proc, a, b
 
 
+def _wait_for_leg(bus, leg: subprocess.Popen) -> None:
+    """Block until the sim-leg's first frame (its idle heartbeat) arrives, then drop what came.
+
+    The robot's drivers are up before ``vllsa deploy`` starts; so is the sim-leg here, or its start-up
+    (imports, MuJoCo) would share the cores with the loop's first ticks.
+    """
+    end = time.monotonic() + _LEG_START_S
+    while bus.recv(timeout=0) is None:
+        if leg.poll() is not None or time.monotonic() > end:
+            raise SystemExit(f"the sim-leg sent nothing within {_LEG_START_S:g} s (exit code {leg.poll()})")
+        time.sleep(0.01)
+    while bus.recv(timeout=0) is not None:
+        pass
+
+
 def _row(name: str, s: dict, ticks_label: str = "") -> str:
     return (f"| {name} | {int(s['ticks'])}{ticks_label} | {s['lateness_p50']:.1f} | {s['lateness_p99']:.1f} | "
             f"{s['lateness_p99.9']:.1f} | {s['lateness_max']:.1f} | {int(s['missed'])} |")
@@ -104,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
                                 "--channel", str(b), "--clock", "lockstep"],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
+            _wait_for_leg(bus, leg)
             config = RuntimeConfig(n_hops=_MANY_HOPS, max_time=args.seconds, startup_timeout=_LEG_START_S,
                                    fault_hold_time=args.seconds, listen_time=0.0, limits=_TIMING_ONLY_LIMITS)
             runtime = DeployRuntime(bus, load_policy("vs"), RealtimeClock(spin_window_s=spin), config,
