@@ -78,15 +78,17 @@ def _cmd_best_k(args: argparse.Namespace) -> int:
 
 
 def _mapper(args):
-    """Local map, a process pool (--workers), or Ray (--ray); (mapper, close)."""
+    """(mapper, close): Ray with --ray (--workers CPUs for --ray local), a process pool with --workers W > 1,
+    else the builtin map in this process."""
     from vllsa_gym.baselines import trajopt_grid as grid
 
     if args.ray:
-        return grid.ray_mapper(args.ray), lambda: None
-    if args.workers > 1:
-        mapper = grid.process_mapper(args.workers)
-        return mapper, mapper.pool.shutdown
-    return map, lambda: None
+        mapper = grid.ray_mapper(args.ray, args.workers)
+        return mapper, mapper.shutdown
+    if args.workers in (None, 1):
+        return map, lambda: None
+    mapper = grid.process_mapper(args.workers)
+    return mapper, mapper.pool.shutdown
 
 
 def _cmd_grid(args: argparse.Namespace) -> int:
@@ -99,7 +101,7 @@ def _cmd_grid(args: argparse.Namespace) -> int:
             tuple(args.k_range), args.k_step, tuple(args.v_range), args.v_step)
         config = _config(args, args.N or (_PAPER_N if args.paper_grid else _COARSE_N))
         mapper, close = _mapper(args)
-    except (ValueError, ImportError) as err:
+    except (ValueError, ImportError, ConnectionError) as err:
         print(f"vllsa optimal grid: {err}", file=sys.stderr)
         return 2
     out = Path(args.out)
@@ -195,8 +197,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", default=_DEFAULT_OUT, help="folder for grid.jsonl and the PNG plots (default: %(default)s)")
     p.add_argument("--resume", metavar="FILE", help="JSON-lines file to append to and resume from "
                    "(default: OUT/grid.jsonl)")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes (default: %(default)s)")
-    p.add_argument("--ray", metavar="ADDRESS", help="send the solves to a Ray cluster (needs `pip install ray`)")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="worker processes on this machine, or the CPUs of --ray local (default: 1; "
+                   "with --ray local: every core)")
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="run the solves on Ray (needs `pip install vllsa-gym[ray]`): 'local' starts a Ray on this "
+                   "machine with --workers CPUs; 'auto' joins the one `ray start --head` runs here; HOST:PORT or "
+                   "ray://HOST:PORT joins a cluster (every node with vllsa-gym[optimal] installed)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--report", metavar="PATH", help=f"write the reproduction report (e.g. {_REPORT})")
     _common(p)
