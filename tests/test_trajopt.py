@@ -123,14 +123,9 @@ def test_bad_speed_and_grid():
         G.GridSpec.from_ranges(k_range=(0.5, 13.0))
 
 
-def test_ray_missing_gives_install_hint(capsys):
+def test_ray_missing_gives_install_hint(capsys, monkeypatch):
     pytest.importorskip("tqdm")
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        pass
-    else:
-        pytest.skip("ray is installed")
+    monkeypatch.setitem(sys.modules, "ray", None)  # what an install without the [ray] extra sees: ImportError
     from vllsa_gym.baselines.optimal_cli import main
 
     assert main(["grid", "--ray", "auto"]) == 2
