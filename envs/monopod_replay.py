@@ -13,8 +13,10 @@ Two checks (``tests/test_monopod_replay.py``, numbers in ``docs/monopod.md``):
 * :func:`replay_gait`: an optimal stride of :mod:`vllsa_gym.baselines.trajopt`
   replayed in ``MonopodHop-v0`` (``action_mode="full"``, one action per 1 ms
   tick): the planned feed-forward u(τ) of the phase the robot's own stance flag
-  says it is in, plus a PD on the planned α(τ), l(τ); the hop speeds that come
-  out are compared with the plan's v_avg.
+  says it is in, plus a PD on the planned l(τ) and, through the hip, on the
+  planned α(τ) in stance and the planned absolute leg angle γ(τ) = φ(τ) + α(τ)
+  in flight; the strides that come out (counted from the env's touchdowns) are
+  compared with the plan's v_avg and period.
 
 Units: states and inputs of the plan and of these functions' arguments are the
 paper's normalised units (m = l_o = g = 1); the MuJoCo side runs in SI
@@ -43,12 +45,18 @@ _REPLAY_INPUT_SCALE = 5.0  # "full" action scales: the actuator limits [m·g·l_
 
 @dataclass(frozen=True)
 class TrackingGains:
-    """PD on the planned joint trajectory, added to the feed-forward u (normalised units)."""
+    """PD on the planned joint trajectory, added to the feed-forward u (normalised units).
+
+    The hip PD acts on α in stance; in flight it acts on the leg's absolute
+    angle γ = φ + α (reference α_ref = γ_plan(τ) − φ, α̇_ref = γ̇_plan(τ) − φ̇),
+    so that a torso pitched off the plan does not carry the foot's touchdown
+    placement with it.
+    """
 
     hip_kp: float = 5.0
-    """On α [m·g·l_o/rad]."""
+    """On α (stance) or γ (flight) [m·g·l_o/rad]."""
     hip_kd: float = 0.5
-    """On α̇ [m·g·l_o·√(l_o/g)/rad]."""
+    """On α̇ (stance) or γ̇ (flight) [m·g·l_o·√(l_o/g)/rad]."""
     leg_kp: float = 2.0
     """On l [m·g/l_o]."""
     leg_kd: float = 0.2
@@ -144,6 +152,16 @@ class ReplayResult:
         """|v_hop − v_avg|/v_avg per hop [-]."""
         return np.abs(np.asarray(self.hop_speeds) - self.planned_speed) / self.planned_speed
 
+    @property
+    def period_errors(self) -> np.ndarray:
+        """|T_hop − T_plan|/T_plan per hop [-], T_plan = t_S + t_F of the plan."""
+        return np.abs(np.asarray(self.hop_periods) - self.planned_period) / self.planned_period
+
+    def periodic_strides(self, rtol: float) -> int:
+        """How many strides in a row, from the first, have speed and period both within ``rtol`` [-] of the plan."""
+        ok = (self.speed_errors < rtol) & (self.period_errors < rtol)
+        return int(ok.size if ok.all() else np.argmin(ok))
+
 
 def _plan_state(phase, tau: float) -> np.ndarray:
     """The planned state at phase time τ [√(l_o/g)], linear between the collocation nodes, clipped."""
@@ -157,8 +175,9 @@ def replay_gait(result, n_hops: int = 4, gains: TrackingGains | None = None) -> 
     The run starts from the plan's stance start x^S(0) (right after touchdown).
     Each 1 ms tick the controller takes the stance or flight plan according to
     the env's stance flag (observation 6), with τ the time since that flag last
-    switched, and commands u_plan(τ) + PD(q_plan(τ) − q) on α and l; k_l is the
-    plan's.  Raises ValueError for a failed or empty result.
+    switched, and commands u_plan(τ) + the PD of :class:`TrackingGains` (on α
+    and φ in stance, on γ = φ + α in flight, on l in both); k_l is the plan's.
+    Raises ValueError for a failed or empty result.
     """
     if not getattr(result, "success", False) or result.a is None:
         raise ValueError(f"result ({getattr(result, 'status', result)!r}) is not a solved gait; valid: a "
@@ -182,6 +201,8 @@ def replay_gait(result, n_hops: int = 4, gains: TrackingGains | None = None) -> 
         x_plan = _plan_state(phase, tau)
         if not stance:
             x_plan[_IL] -= g.flight_clearance
+            x_plan[_IALPHA] += x_plan[_IPHI] - obs[0]
+            x_plan[dyn.NQ + _IALPHA] += x_plan[dyn.NQ + _IPHI] - obs[1]
         pitch = 0.0
         if stance:
             pitch = -g.pitch_kp * (x_plan[_IPHI] - obs[0]) - g.pitch_kd * (x_plan[dyn.NQ + _IPHI] - obs[1])

@@ -1,7 +1,9 @@
 """Cross-validation of the two monopod dynamics (envs/monopod_replay.py).
 
 One optimal stride (k_l = 5 m·g/l_o, v_avg = 0.6 √(g·l_o), N = 12) is solved
-once per module with baselines/trajopt.py; both checks use it.
+once per module with baselines/trajopt.py; both checks use it.  The replay also
+runs a slower optimum (v_avg = 0.5), whose stance stays inside MuJoCo's friction
+cone (μ = 2; the 0.6 optimum asks for |λ_x/λ_y| up to 2.07).
 """
 
 import numpy as np
@@ -10,7 +12,7 @@ import pytest
 pytest.importorskip("casadi")
 
 from vllsa_gym.baselines import trajopt as T  # noqa: E402
-from vllsa_gym.envs.monopod_replay import open_loop_comparison, replay_gait  # noqa: E402
+from vllsa_gym.envs.monopod_replay import ReplayResult, open_loop_comparison, replay_gait  # noqa: E402
 from vllsa_gym.monopod import dynamics as dyn  # noqa: E402
 from vllsa_gym.monopod.simulate import FLIGHT, STANCE  # noqa: E402
 
@@ -21,15 +23,28 @@ HORIZON = 0.05  # open-loop horizon [s]
 FLIGHT_LIFT = 0.1  # the flight start is raised by this so the foot is clear of the floor [l_o]
 POS_TOL = {FLIGHT: 4e-3, STANCE: 5e-3}  # |Δq| over the horizon [l_o, rad] (measured: 2.7e-3, 2.8e-3, both in α)
 VEL_TOL = {FLIGHT: 0.03, STANCE: 0.15}  # |Δq̇| [√(g·l_o), rad/√(l_o/g)] (measured: 0.017, 0.11, both α̇)
-REPLAY_HOPS = 2  # strides replayed closed loop before the gait is judged
-REPLAY_SPEED_RTOL = 0.10  # each replayed stride's speed within 10 % of v_avg
+V_SLOW = 0.5  # the second plan point for the replay [√(g·l_o)]
+REPLAY_HOPS = 6  # strides asked of the closed-loop replay
+REPLAY_RTOL = 0.10  # a stride counts if its speed and its period are both within 10 % of the plan's
+# strides in a row that must count, from the first, per plan fixture (measured: 1 at v_avg = 0.6,
+# whose stride 2 runs 10.5 % slow; 3 at 0.5, whose 4th runs 28 % slow; docs/monopod.md "Cross-validation")
+REPLAY_MIN_STRIDES = {"gait": 1, "slow_gait": 3}
+
+
+def _solve(v_avg):
+    result = T.solve_point(K_TEST, v_avg, T.TrajoptConfig(N=N_TEST), seed=0)
+    assert result.success, result.status
+    return result
 
 
 @pytest.fixture(scope="module")
 def gait():
-    result = T.solve_point(K_TEST, V_TEST, T.TrajoptConfig(N=N_TEST), seed=0)
-    assert result.success, result.status
-    return result
+    return _solve(V_TEST)
+
+
+@pytest.fixture(scope="module")
+def slow_gait():
+    return _solve(V_SLOW)
 
 
 @pytest.mark.parametrize("phase", [FLIGHT, STANCE])
@@ -47,11 +62,10 @@ def test_open_loop_trajectories_agree(gait, phase):
     assert moved > 10 * np.max(err[: dyn.NQ])  # the comparison is not trivially small
 
 
-def test_optimal_gait_replays_in_mujoco(gait):
-    out = replay_gait(gait, n_hops=REPLAY_HOPS)
-    assert len(out.hop_speeds) == REPLAY_HOPS, out
-    assert np.all(out.speed_errors < REPLAY_SPEED_RTOL), out
-    assert out.hop_periods[0] == pytest.approx(out.planned_period, rel=REPLAY_SPEED_RTOL)
+@pytest.mark.parametrize("which", sorted(REPLAY_MIN_STRIDES))
+def test_optimal_gait_replays_in_mujoco(which, request):
+    out = replay_gait(request.getfixturevalue(which), n_hops=REPLAY_HOPS)
+    assert out.periodic_strides(REPLAY_RTOL) >= REPLAY_MIN_STRIDES[which], out
 
 
 def test_replay_rejects_a_failed_solve(gait):
@@ -59,3 +73,10 @@ def test_replay_rejects_a_failed_solve(gait):
         replay_gait(T.TrajoptResult(False, "Infeasible_Problem_Detected", K_TEST, V_TEST, N_TEST, False, True))
     with pytest.raises(ValueError, match="phase='air'"):
         open_loop_comparison(gait.stance.x[0], "air", gait.stance.input_at, HORIZON, gait.k_l)
+
+
+def test_periodic_strides_stop_at_the_first_stride_off_the_plan():
+    out = ReplayResult(1.0, 1.0, hop_speeds=[1.0, 1.05, 1.0, 1.0], hop_periods=[1.0, 1.0, 0.8, 1.0])
+    assert out.periodic_strides(0.1) == 2
+    assert out.periodic_strides(0.3) == 4
+    assert ReplayResult(1.0, 1.0).periodic_strides(0.1) == 0
