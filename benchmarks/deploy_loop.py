@@ -191,7 +191,8 @@ def _write_docs(table: str, command: str, interface: str) -> None:
     body = (f"{_SECTION}\n\n`{command.strip()}` ({time.strftime('%Y-%m-%d')}). The deploy runtime "
             "(`vllsa_gym.deploy.runtime`, real-time clock: absolute 1 ms deadlines, sleep then spin) runs the VS "
             "policy against `vllsa sim-leg --clock lockstep` in a second process over a socat pty pair "
-            f"(python-can interface `{interface}`); the bare loop is the same clock with no work, half before and half after. "
+            f"(python-can interface `{interface}`); the bare loop is the same clock with no work, half before and "
+            "half after. "
             "Lateness = wake-up time − deadline. A deadline is missed when a tick's command goes out after the "
             "next tick's deadline (or a whole period is skipped).\n\n" + table + "\n")
     text = _DOCS.read_text(encoding="utf-8") if _DOCS.exists() else "# Performance\n"

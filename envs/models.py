@@ -178,7 +178,11 @@ def model_path(name: str) -> Path:
 
 
 def check_range(label: str, value, low: float, high: float) -> tuple[float, float]:
-    """``value`` as a pair (lo, hi) [rad] with ``low`` <= lo < hi <= ``high``; a ValueError naming ``label`` otherwise."""
+    """``value`` as a pair (lo, hi) [rad] with ``low`` <= lo < hi <= ``high``.
+
+    Raises:
+        ValueError: naming ``label``, the value and the valid interval.
+    """
     try:
         lo, hi = (float(v) for v in value)
     except (TypeError, ValueError):

@@ -178,7 +178,8 @@ CROUCH_MARGIN = LegParams().theta_K_max - 2.0 * math.acos(TABLE_I_CROUCH_DEPTH /
 def initial_crouch_depth(leg: LegParams) -> float:
     """h_0 [m] of the initial stance r_0 = (0, h_0): the foot under the hip, the knee :data:`CROUCH_MARGIN`
     short of ``leg.theta_K_max``, h_0 = 2·L·cos(θ_K / 2) for L_T = L_S = L (the general two-link form:
-    h_0 = √(L_T² + L_S² + 2·L_T·L_S·cos θ_K)), rounded to 0.1 mm.  Table I's leg: :data:`TABLE_I_CROUCH_DEPTH`."""
+    h_0 = √(L_T² + L_S² + 2·L_T·L_S·cos θ_K)), rounded to 0.1 mm.  Table I's leg:
+    :data:`TABLE_I_CROUCH_DEPTH`."""
     theta_K = leg.theta_K_max - CROUCH_MARGIN
     return round(math.sqrt(leg.L_T**2 + leg.L_S**2 + 2.0 * leg.L_T * leg.L_S * math.cos(theta_K)), 4)
 
