@@ -57,6 +57,10 @@ def zoo_specs(folder: Path = rf.ZOO_DIR) -> list:
     return [agent_spec(run) for run in rf.zoo_runs(folder)]
 
 
+ACTION_KWARGS = ("action_mode", "n_levels", "vmc_residual")
+"""Env keyword arguments that shape an agent's actions; ``vllsa eval``'s baselines keep their own."""
+
+
 def eval_run(run: str | Path, episodes: int, baselines: list[str], out: Path | None = None,
              progress: bool = True) -> dict:
     """The bench's summary (:func:`~vllsa_gym.baselines.bench.summarize`) of one run, next to ``baselines``."""
@@ -67,5 +71,7 @@ def eval_run(run: str | Path, episodes: int, baselines: list[str], out: Path | N
     specs = [spec] + [PolicySpec(b.name, b.make_policy, b.env_kwargs, b.reset_options)
                       for b in map(get_baseline, baselines)]
     out = out or EVAL_OUT / spec.name
-    results = run_bench(spec.env_ids, specs, episodes, out, progress=progress)
+    # the baselines run in the env the agent was trained in (its knee range, weights, ...), with their own actions
+    shared = {k: v for k, v in spec.env_kwargs.items() if k not in ACTION_KWARGS}
+    results = run_bench(spec.env_ids, specs, episodes, out, progress=progress, env_kwargs=shared)
     return summarize(results)

@@ -139,7 +139,8 @@ def run_bench(env_ids, specs: list[PolicySpec], episodes: int, out_dir: Path, re
     viewer = _Viewer(rerun_path) if keep else None
     with log.open("a") as sink, tqdm(total=len(jobs), disable=not progress, desc="bench", unit="episode") as bar:
         for (env_id, spec), group in itertools.groupby(jobs, key=lambda job: job[:2]):
-            env = gym.make(env_id, record_ticks=True, **(env_kwargs or {}), **spec.env_kwargs)
+            kwargs = {**(env_kwargs or {}), **spec.env_kwargs}  # the policy's own kwargs win
+            env = gym.make(env_id, record_ticks=True, **kwargs)
             if keep:
                 from vllsa_gym.envs.rollout_record import enable_pose_trace
 
@@ -148,7 +149,7 @@ def run_bench(env_ids, specs: list[PolicySpec], episodes: int, out_dir: Path, re
             for _, _, seed in group:
                 result = run_episode(env, policy, env_id, spec.name, seed, spec.reset_options)
                 if keep:
-                    _keep_episode(env, env_id, spec, seed, {**(env_kwargs or {}), **spec.env_kwargs}, record_dir, viewer)
+                    _keep_episode(env, env_id, spec, seed, kwargs, record_dir, viewer)
                 sink.write(json.dumps(asdict(result)) + "\n")
                 sink.flush()
                 results.append(result)

@@ -176,6 +176,26 @@ def test_bench_cli_lists_an_agent_next_to_the_baselines(ppo_run, tmp_path, capsy
     assert "| VS |" in out and f"| {ppo_run.name} |" in out
 
 
+def test_eval_runs_the_baselines_in_the_agents_env(ppo_run, tmp_path):
+    from vllsa_gym.agents.evaluate import eval_run
+    from vllsa_gym.baselines.bench import load_results
+
+    eval_run(ppo_run, 1, ["VS"], out=tmp_path, progress=False)
+    steps = {r.policy: (r.steps, r.truncated) for r in load_results(tmp_path / "episodes.jsonl")}
+    # the agent was trained with max_time=0.8 s (the 0.3 s settle, then 25 steps of 20 ms): VS gets the
+    # same cut, not the default 3 s
+    assert steps["VS"] == steps[ppo_run.name] == (25, True)
+
+
+def test_bench_env_kwargs_next_to_an_agents_own(ppo_run, tmp_path, capsys):
+    from vllsa_gym.cli import main
+
+    assert main(["bench", "--env", IN_PLACE, "--episodes", "1", "--policy", "VS", "--agent", str(ppo_run),
+                 "--out", str(tmp_path), "--no-progress", "--no-zoo", "--env-kwarg", "max_time=0.6"]) == 0
+    out = capsys.readouterr().out
+    assert "| VS |" in out and f"| {ppo_run.name} |" in out  # the agent keeps its own max_time, no clash
+
+
 # -- bad input ---------------------------------------------------------------
 
 
