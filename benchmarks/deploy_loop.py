@@ -118,6 +118,9 @@ def main(argv: list[str] | None = None) -> int:
         leg = subprocess.Popen([sys.executable, "-m", "vllsa_gym.cli", "sim-leg", "--interface", args.interface,
                                 "--channel", str(b), "--clock", "lockstep"],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        if report is not None and report.other_cpus:  # the leg's side off the loop's core, as on the robot
+            for child in (socat, leg):
+                os.sched_setaffinity(child.pid, report.other_cpus)
         try:
             _wait_for_leg(bus, leg)
             config = RuntimeConfig(n_hops=_MANY_HOPS, max_time=args.seconds, startup_timeout=_LEG_START_S,

@@ -118,13 +118,14 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
     log_dir = Path(args.log_dir) if args.log_dir else Path("runs", "deploy", time.strftime("%Y%m%d-%H%M%S"))
     frame_log = FrameLog(log_dir / f"frames.{args.frame_format}")
     trace = TraceLog(log_dir / "trace.csv")
-    report = None if args.no_realtime else apply_realtime(args.priority, args.cpu)
     runtime = DeployRuntime(bus, policy, clock, config, frame_log, trace)
+    # the viewer and the feed thread start before the loop's thread takes its priority and core
+    feed = _start_rerun_feed(args.rerun, trace.path) if args.rerun else None
+    report = None if args.no_realtime else apply_realtime(args.priority, args.cpu)
     print(f"policy {policy.name} ({policy.source}, {policy.mode}, decimation {policy.decimation}); "
           f"bus {bus.channel_info}; clock {args.clock}; session {runtime.session_id}")
     print("real-time: " + (report.describe() if report is not None else "not requested (--no-realtime)"))
     print(f"logs: {frame_log.path}, {trace.path}", flush=True)
-    feed = _start_rerun_feed(args.rerun, trace.path) if args.rerun else None
     try:
         result = runtime.run()
     except Exception as exc:  # noqa: BLE001 - reported; the runtime already sent the safe command

@@ -177,6 +177,8 @@ class RealtimeReport:
     """CPU affinity set."""
     pin_detail: str
     """CPU set, or why not."""
+    other_cpus: frozenset = frozenset()
+    """The CPUs the process could use besides the pinned one (where to put helper processes)."""
 
     def describe(self) -> str:
         """One line for the terminal."""
@@ -192,15 +194,22 @@ def apply_realtime(priority: int | None = DEFAULT_FIFO_PRIORITY, cpu: int | None
         priority: SCHED_FIFO priority 1-99, or None to leave the scheduler alone.
         cpu: CPU index to pin to; -1 picks the last CPU this process may use;
             None leaves the affinity alone.
+
+    Child processes start under the normal scheduler (``SCHED_RESET_ON_FORK``)
+    but inherit the pin: move them with ``os.sched_setaffinity(pid,
+    report.other_cpus)``.
     """
     if priority is None:
         fifo, fifo_detail = False, "not requested"
     else:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+            # children (a viewer, a simulator) start with the normal policy, not the loop's priority
+            policy = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
+            os.sched_setscheduler(0, policy, os.sched_param(int(priority)))
             fifo, fifo_detail = True, f"priority {int(priority)}"
         except (AttributeError, OSError, ValueError) as exc:
             fifo, fifo_detail = False, f"{type(exc).__name__}: {exc}"
+    others: frozenset = frozenset()
     if cpu is None:
         pinned, pin_detail = False, "not requested"
     else:
@@ -211,9 +220,10 @@ def apply_realtime(priority: int | None = DEFAULT_FIFO_PRIORITY, cpu: int | None
                 raise ValueError(f"cpu {target} not in the allowed set {allowed}")
             os.sched_setaffinity(0, {target})
             pinned, pin_detail = True, f"cpu {target}"
+            others = frozenset(allowed) - {target}
         except (AttributeError, OSError, ValueError) as exc:
             pinned, pin_detail = False, f"{type(exc).__name__}: {exc}"
-    return RealtimeReport(fifo, fifo_detail, pinned, pin_detail)
+    return RealtimeReport(fifo, fifo_detail, pinned, pin_detail, others)
 
 
 def restore_scheduler() -> None:

@@ -569,6 +569,25 @@ def test_realtime_clock_counts_skipped_periods():
     assert late >= 4_000_000 and clock.skipped >= 4
 
 
+def test_realtime_priority_and_pin_stay_with_the_loop():
+    """A process started by the loop (a viewer, the sim-leg) runs under the normal scheduler, and
+    ``other_cpus`` names where to move it.  Checked in a subprocess, so pytest keeps its own scheduler."""
+    code = (
+        "import os, subprocess, sys\n"
+        "from vllsa_gym.deploy.timing import apply_realtime\n"
+        "allowed = os.sched_getaffinity(0)\n"
+        "r = apply_realtime(1, -1)\n"
+        "child = subprocess.run([sys.executable, '-c', 'import os; print(os.sched_getscheduler(0))'],"
+        " capture_output=True, text=True).stdout.strip()\n"
+        "print(r.fifo, os.sched_getscheduler(0) & 0xFF == os.SCHED_FIFO, child == str(os.SCHED_OTHER),"
+        " r.other_cpus == frozenset(allowed) - os.sched_getaffinity(0))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    if out[0] != "True":
+        pytest.skip("SCHED_FIFO not permitted here (CI runs as root, where it is)")
+    assert out == ["True", "True", "True", "True"]
+
+
 def test_rerun_feed_logs_the_trace_of_a_run(tmp_path):
     """`vllsa deploy --rerun FILE.rrd`: the trace of a real (lockstep) run, read back with rerun's reader."""
     pytest.importorskip("rerun")
