@@ -29,7 +29,8 @@ _REPORT = "docs/reproduction_monopod.md"
 def _config(args, N):
     from vllsa_gym.baselines.trajopt import TrajoptConfig
 
-    return TrajoptConfig(N=N, foot_clearance=not args.paper_problem, print_level=args.ipopt_print_level)
+    return TrajoptConfig(N=N, foot_clearance=not args.paper_problem, friction=args.friction,
+                         print_level=args.ipopt_print_level)
 
 
 def _summary(result) -> str:
@@ -161,6 +162,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help=f"segments per phase (default: {_PAPER_N}; grid: {_COARSE_N}, paper grid: {_PAPER_N})")
     p.add_argument("--paper-problem", action="store_true",
                    help="let the foot pass through the ground in flight, as the paper does (default: keep it above)")
+    p.add_argument("--friction", type=float, default=None, metavar="MU",
+                   help="bound the stance force to a friction cone |λ_x| <= MU·λ_y (default: none, as the paper; "
+                        "keep grids with and without it in separate --out/--resume files)")
     p.add_argument("--json", metavar="PATH", help="also write the result as JSON")
     p.add_argument("--ipopt-print-level", type=int, default=0, metavar="L", help="IPOPT print_level (default: 0)")
 

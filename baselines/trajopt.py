@@ -142,6 +142,9 @@ class TrajoptConfig:
     """Optimise over k_l (NLP 𝒮) instead of fixing it (𝒮̃)."""
     foot_clearance: bool = True
     """Keep the foot above the ground in flight (False: the paper's problem)."""
+    friction: float | None = None
+    """μ of a friction cone on the stance's ground force, |λ_x| ≤ μ·λ_y at every node and midpoint
+    (None: the paper's problem, whose rolling contact takes any λ_x; a simulator's floor has a finite μ)."""
     bounds: TrajoptBounds = field(default_factory=TrajoptBounds)
     """Bounds b of eq. 16."""
     tol: float = 1e-8
@@ -157,6 +160,8 @@ class TrajoptConfig:
         check_segments(self.N)
         if not (self.tol > 0 and self.max_iter >= 0):
             raise ValueError(f"tol = {self.tol!r}, max_iter = {self.max_iter!r}; valid: tol > 0, max_iter >= 0")
+        if self.friction is not None and not (math.isfinite(self.friction) and self.friction > 0):
+            raise ValueError(f"friction = {self.friction!r}; valid: None (no cone) or a finite μ > 0")
 
 
 def check_segments(N) -> None:
@@ -323,7 +328,8 @@ def _segment_function(p: MonopodParams, fns: dict, phase: str):
     Outputs: ``defect`` (12, the Simpson form of eq. 10), ``link`` (2, Δt and k_l
     constant, eq. 20), ``cost`` (Simpson quadrature of w, eq. 9 with factor 4),
     ``guard_k`` and ``guard_mid`` (λ_y in stance, c_y in flight, at node k and at
-    the midpoint).
+    the midpoint), ``force_k`` and ``force_mid`` (λ = [λ_x, λ_y] in stance, zeros
+    in flight) for a friction cone.
     """
     import casadi as ca
 
@@ -335,15 +341,15 @@ def _segment_function(p: MonopodParams, fns: dict, phase: str):
         x, u = z[:NX], z[NX:]
         if phase == "stance":
             xdot, lam = fns["f_S"](x, u, k)
-            return ca.vertcat(xdot, v), lam[1]
-        return ca.vertcat(fns["f_F"](x, u, k), v), fns["c_y"](x)
+            return ca.vertcat(xdot, v), lam[1], lam
+        return ca.vertcat(fns["f_F"](x, u, k), v), fns["c_y"](x), ca.SX.zeros(2)
 
     z0, z1 = y0[:NZ], y1[:NZ]
-    f0, guard0 = f_ext(z0, v0)
-    f1, _ = f_ext(z1, v1)
+    f0, guard0, force0 = f_ext(z0, v0)
+    f1, _, _ = f_ext(z1, v1)
     z_mid = 0.5 * (z0 + z1) + dt / 8.0 * (f0 - f1)  # eq. 10a
     v_mid = 0.5 * (v0 + v1)  # eq. 13
-    f_mid, guard_mid = f_ext(z_mid, v_mid)
+    f_mid, guard_mid, force_mid = f_ext(z_mid, v_mid)
     defect = z1 - z0 - dt / 6.0 * (f0 + 4.0 * f_mid + f1)  # eq. 10b × 2Δt/3
     link = y1[IDX_DT:] - y0[IDX_DT:]
     w = fns["w"]
@@ -351,9 +357,9 @@ def _segment_function(p: MonopodParams, fns: dict, phase: str):
     return ca.Function(
         f"segment_{phase}",
         [y0, v0, y1, v1],
-        [defect, link, cost, guard0, guard_mid],
+        [defect, link, cost, guard0, guard_mid, force0, force_mid],
         ["y_k", "v_k", "y_k1", "v_k1"],
-        ["defect", "link", "cost", "guard_k", "guard_mid"],
+        ["defect", "link", "cost", "guard_k", "guard_mid", "force_k", "force_mid"],
     )
 
 
@@ -410,6 +416,10 @@ class HoppingNLP:
             if phase == "stance":
                 g.add("stance λ_y ≥ 0 (nodes)", ca.vec(out[3]), 0.0, np.inf)
                 g.add("stance λ_y ≥ 0 (midpoints)", ca.vec(out[4]), 0.0, np.inf)
+                if config.friction is not None:
+                    for where, lam in (("nodes", out[5]), ("midpoints", out[6])):  # lam: 2 × N
+                        cone = ca.vertcat(config.friction * lam[1, :] - lam[0, :], config.friction * lam[1, :] + lam[0, :])
+                        g.add(f"stance |λ_x| ≤ μ λ_y ({where})", ca.vec(cone), 0.0, np.inf)
             elif config.foot_clearance:
                 g.add("flight c_y ≥ 0 (nodes)", ca.vec(out[3][:, 1:]), 0.0, np.inf)
                 g.add("flight c_y ≥ 0 (midpoints)", ca.vec(out[4]), 0.0, np.inf)

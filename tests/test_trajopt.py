@@ -74,6 +74,25 @@ def test_replay_in_simulator_follows_plan(gait):
     np.testing.assert_allclose(run.x[-1], S.x[half], atol=REPLAY_TOL)
 
 
+def _friction_ratio(result) -> float:
+    """Largest |λ_x / λ_y| over the stance's nodes (the last, at lift-off, has λ_y = 0)."""
+    p = MonopodParams()
+    forces = [dyn.contact_forces(x[:5], x[5:], u, p, result.k_l * p.stiffness_unit)
+              for x, u in zip(result.stance.x[:-1], result.stance.u[:-1])]
+    return max(abs(lx / ly) for lx, ly in forces)
+
+
+def test_friction_cone_bounds_the_stance_force(gait, config):
+    free = _friction_ratio(gait)  # the paper's problem: no cone
+    mu = round(0.8 * free, 3)
+    coned = T.solve_point(K_TEST, V_TEST, replace(config, friction=mu), seed=0)
+    assert coned.success, coned.status
+    assert _friction_ratio(coned) <= mu * (1 + 1e-6) < free
+    assert coned.cot >= gait.cot * (1 - 1e-6)  # a constraint more costs, never saves
+    with pytest.raises(ValueError, match=r"friction = -1.0; valid: None \(no cone\) or a finite μ > 0"):
+        T.TrajoptConfig(N=N_TEST, friction=-1.0)
+
+
 def test_infeasible_request_returns_status(gait):
     tight = replace(T.TrajoptBounds(), speed=0.5)
     config = T.TrajoptConfig(N=4, bounds=tight, max_iter=200)
