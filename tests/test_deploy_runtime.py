@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -466,27 +465,6 @@ def test_deploy_cli_bad_values_exit_2(tmp_path):
         proc = _vllsa("deploy", *args)
         out, _ = proc.communicate(timeout=60)
         assert proc.returncode == 2 and message in out, out
-
-
-@pytest.fixture
-def pty_pair(tmp_path):
-    """Two linked ptys from socat, for python-can's serial interface in two processes."""
-    if shutil.which("socat") is None:
-        pytest.skip("socat is not installed (apt-get install socat)")
-    try:
-        import serial  # noqa: F401
-    except ImportError:
-        pytest.skip("python-can's serial interface needs pyserial (pip install pyserial)")
-    a, b = tmp_path / "ptyA", tmp_path / "ptyB"
-    proc = subprocess.Popen(["socat", f"pty,raw,echo=0,link={a}", f"pty,raw,echo=0,link={b}"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(100):
-        if a.exists() and b.exists():
-            break
-        time.sleep(0.02)
-    yield a, b
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 def _start_sim_leg(channel: Path):

@@ -1,8 +1,6 @@
 """The buffered serial bus ``vllsa_serial`` against python-can's own ``serial`` over a real socat pty pair."""
 
 import os
-import shutil
-import subprocess
 import threading
 import time
 
@@ -16,8 +14,6 @@ from hypothesis import strategies as st  # noqa: E402
 from vllsa_gym.deploy.bus import open_bus  # noqa: E402
 from vllsa_gym.deploy.serial_bus import END, START, BufferedSerialBus  # noqa: E402
 
-pytestmark = pytest.mark.skipif(shutil.which("socat") is None, reason="needs socat (apt-get install socat)")
-
 FRAMES = [
     can.Message(arbitration_id=0x101, data=bytes(range(8)), is_extended_id=False),
     can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False),
@@ -25,20 +21,6 @@ FRAMES = [
     can.Message(arbitration_id=0x123, dlc=0, is_remote_frame=True, is_extended_id=False),  # the format has no RTR DLC
     can.Message(arbitration_id=0x0AA, data=bytes([START, END, START]), is_extended_id=False),
 ]
-
-
-@pytest.fixture
-def pty_pair(tmp_path):
-    a, b = tmp_path / "ptyA", tmp_path / "ptyB"
-    proc = subprocess.Popen(["socat", f"pty,raw,echo=0,link={a}", f"pty,raw,echo=0,link={b}"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    for _ in range(200):
-        if a.exists() and b.exists():
-            break
-        time.sleep(0.02)
-    yield a, b
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 def _same(got: can.Message, sent: can.Message) -> bool:
