@@ -6,7 +6,9 @@ Rows (ticks are 1 ms control ticks, ``substeps`` MuJoCo steps each):
 
 * bare ``mj_step`` of the single env's model, one ``MjData``, ``nstep=substeps``
   per tick: the single env's physical limit;
-* the single env (``gymnasium.make``), binary actions, resets included;
+* the single env (``gymnasium.make``), binary actions, resets included: its
+  ticks run in the C kernel of ``vllsa_gym.envs.native_tick``; and the same
+  env ticking in Python (``native_tick=False``), the reference the kernel equals;
 * ``mujoco.rollout`` of the same model, N states, on every core: the vector
   env's physical limit;
 * the native vector env (``gymnasium.make_vec``, N envs), resets included;
@@ -31,6 +33,7 @@ import mujoco.rollout
 import numpy as np
 
 import vllsa_gym.envs  # noqa: F401  (registers the ids)
+from vllsa_gym.envs.hop_env import CONTROL_DT
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import controller_tick  # noqa: E402  (the controller benchmark, benchmarks/controller_tick.py)
@@ -62,9 +65,9 @@ def bare_mj_step(model: mujoco.MjModel, substeps: int, seconds: float, ticks_per
     return _timed(run, seconds)
 
 
-def single_env(env_id: str, seconds: float, steps_per_call: int = 50) -> float:
+def single_env(env_id: str, seconds: float, steps_per_call: int = 50, **kwargs) -> float:
     """Ticks/s of the single env (decimation ticks per step, settle ticks per reset)."""
-    env = gym.make(env_id).unwrapped
+    env = gym.make(env_id, **kwargs).unwrapped
     env.reset(seed=0)
     rng = np.random.default_rng(0)
 
@@ -104,16 +107,27 @@ def rollout(model: mujoco.MjModel, n: int, substeps: int, seconds: float) -> flo
 
 
 def vector_env(env_id: str, n: int, seconds: float, steps_per_call: int = 5, **kwargs) -> float:
-    """Ticks/s (all N sub-environments) of a vector env, resets included."""
+    """Ticks/s (all N sub-environments) of a vector env, resets included.
+
+    Counted as the single env's row counts them: every control tick simulated,
+    a step's ticks (fewer where an episode ends within it) and a reset's
+    settling ticks, read from each sub-environment's episode clock
+    (``info["time"]``, which restarts at ``settle_time`` after a reset).
+    """
     venv = gym.make_vec(env_id, num_envs=n, **kwargs)
-    venv.reset(seed=0)
-    decimation = venv.unwrapped.reference.decimation if hasattr(venv.unwrapped, "reference") else 20
+    _, info = venv.reset(seed=0)
+    clock = np.round(info["time"] / CONTROL_DT).astype(np.int64)
     rng = np.random.default_rng(0)
 
     def run():
+        nonlocal clock
+        ticks = 0
         for _ in range(steps_per_call):
-            venv.step(rng.integers(0, 2, n))
-        return steps_per_call * n * decimation  # policy ticks (settles of resets are extra work)
+            _, _, _, _, info = venv.step(rng.integers(0, 2, n))
+            now = np.round(info["time"] / CONTROL_DT).astype(np.int64)
+            ticks += int(np.where(now >= clock, now - clock, now).sum())  # the clock restarts at a reset
+            clock = now
+        return ticks
 
     rate = _timed(run, seconds)
     venv.close()
@@ -131,6 +145,7 @@ def main(argv=None) -> None:
     rows = {}
     rows["bare mj_step, 1 MjData"] = bare_mj_step(model, substeps, args.seconds)
     rows["single env (gymnasium.make)"] = single_env(args.env, args.seconds)
+    rows["single env, Python tick (native_tick=False)"] = single_env(args.env, args.seconds, native_tick=False)
     rows[f"mujoco.rollout, N={args.n}, {os.cpu_count()} threads"] = rollout(model, args.n, substeps, args.seconds)
     rows[f"vector env (make_vec), N={args.n}"] = vector_env(args.env, args.n, args.seconds)
     rows[f"AsyncVectorEnv, {_ASYNC_WORKERS} workers"] = vector_env(

@@ -68,6 +68,7 @@ as in-place.
 | ``params`` | ``RobotParams()`` | the robot's calibrated parameters |
 | ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad]; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
 | ``record_ticks`` | False | keep a per-tick trace, :meth:`LegHopEnv.rollout` |
+| ``native_tick`` | None | run the ticks in the C kernel of :mod:`vllsa_gym.envs.native_tick` (bit-identical to the Python tick, ~3.7× faster). None: the kernel where it applies (not with ``record_ticks`` or sensor noise), else the Python tick (a warning once if the kernel cannot be built); True: the kernel or an error; False: the Python tick |
 | ``render_mode`` | None | ``"rgb_array"`` (headless: MUJOCO_GL=egl or osmesa) |
 | ``width``, ``height`` | 640, 480 | image size of ``rgb_array`` |
 
@@ -87,8 +88,10 @@ import numpy as np
 from gymnasium import spaces
 
 from vllsa_gym.actions import DEFAULT_N_LEVELS, DEFAULT_VMC_RESIDUAL, Targets
+from vllsa_gym.actuator import stiffness_unchecked
 from vllsa_gym.envs.action_modes import ActionAdapter
 from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, check_range
+from vllsa_gym.envs.native_tick import kernel_or_none
 from vllsa_gym.envs.plant import LegPlant
 from vllsa_gym.envs.sim2real import DelayLine, ModelRandomizer, Sim2RealOptions, sample_params
 from vllsa_gym.envs.trace import TickTrace
@@ -120,7 +123,7 @@ class LegHopEnv(gym.Env):
                  lift_weight: float = 1.0, progress_weight: float = 1.0, clearance_bonus: float = 1.0,
                  collision_penalty: float = 1.0, sim2real: Sim2RealOptions | None = None,
                  params: RobotParams | None = None, knee_range: tuple[float, float] | None = None,
-                 record_ticks: bool = False, render_mode: str | None = None,
+                 record_ticks: bool = False, native_tick: bool | None = None, render_mode: str | None = None,
                  width: int = 640, height: int = 480, **unknown):
         if unknown:
             valid = sorted(p for p in inspect.signature(LegHopEnv.__init__).parameters if p not in ("self", "unknown"))
@@ -168,6 +171,9 @@ class LegHopEnv(gym.Env):
         self._feedback_delay = DelayLine(self.sim2real.feedback_latency)
         self.trace = TickTrace() if record_ticks else None
         self.dt = self.decimation * CONTROL_DT
+        if native_tick not in (None, True, False):
+            raise ValueError(f"native_tick={native_tick!r} is not valid; valid: None (where it applies), True or False")
+        self._native = kernel_or_none(self, native_tick)
 
     # -- gymnasium API ----------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -199,8 +205,9 @@ class LegHopEnv(gym.Env):
         self._arc_start = self._arc()
         if self.trace is not None:
             self.trace.clear()
-        for _ in range(self.settle_ticks):
-            self._tick()
+        if self._native is not None:
+            self._native.configure()
+        self._run_ticks(self.settle_ticks, None)
         self.controller.command_jump()
         self._events.clear()
         self._energy_mark = sum(self.plant.energy)
@@ -218,18 +225,7 @@ class LegHopEnv(gym.Env):
         self._decided = True
         self.slider_target = self.targets.slider_target
         terms = dict.fromkeys(self._term_names(), 0.0)
-        terminated = truncated = False
-        for _ in range(self.decimation):
-            landed = self._tick()
-            if landed is not None:
-                terms["lift"] = terms.get("lift", 0.0) + self.weights["lift"] * landed
-            self._step_terms(terms)
-            if self.plant.sim_error or self._ended():
-                terminated = True
-                break
-            if self.tick_count >= self.max_ticks:
-                truncated = True
-                break
+        terminated, truncated = self._run_ticks(self.decimation, terms)
         energy = sum(self.plant.energy)
         terms["energy"] = -self.weights["energy"] * (energy - self._energy_mark)
         self._energy_mark = energy
@@ -267,7 +263,36 @@ class LegHopEnv(gym.Env):
     def _arc(self) -> float:
         return 0.0
 
-    # -- one control tick -------------------------------------------------
+    # -- control ticks ----------------------------------------------------
+    def _run_ticks(self, n: int, terms: dict | None) -> tuple[bool, bool]:
+        """Up to ``n`` ticks of a step, adding to its reward ``terms`` and stopping at its end
+        (returns (terminated, truncated)); ``terms=None``: all n ticks, as reset's settling.
+
+        The C kernel (:mod:`vllsa_gym.envs.native_tick`) runs them where it applies; it leaves to
+        :meth:`_tick` a tick with phase events still queued from outside the ticks (reset,
+        the jump command) and a tick whose controller raises.
+        """
+        while n > 0:
+            if self._native is not None and not self.controller.machine.events:
+                done, status = self._native.run(n, terms)
+                n -= done
+                if status in ("TERMINATED", "TRUNCATED"):
+                    return status == "TERMINATED", status == "TRUNCATED"
+                if n == 0:
+                    break
+            landed = self._tick()
+            n -= 1
+            if terms is None:
+                continue
+            if landed is not None:
+                terms["lift"] = terms["lift"] + self.weights["lift"] * landed
+            self._step_terms(terms)
+            if self.plant.sim_error or self._ended():
+                return True, False
+            if self.tick_count >= self.max_ticks:
+                return False, True
+        return False, False
+
     def _tick(self) -> float | None:
         """Controller and plant for one tick; returns the hop's foot lift [m] when a hop lands."""
         ctl = self.controller
@@ -347,7 +372,7 @@ class LegHopEnv(gym.Env):
         """K(0, x), the spring-side stiffness of the slider position [N·m/rad] (0 when disconnected)."""
         if not self.vllsa_connected:
             return 0.0
-        return float(self.controller.actuator.stiffness(0.0, min(max(x, 0.0), self.params.spring.L * 0.999)))
+        return float(stiffness_unchecked(self.params.spring, 0.0, min(max(x, 0.0), self.params.spring.L * 0.999)))
 
     def rollout(self) -> dict[str, np.ndarray]:
         """The per-tick trace of the current episode (``record_ticks=True``)."""
@@ -370,6 +395,7 @@ class BoomHopEnv(LegHopEnv):
     gains_name = "boom"
     default_n_hops = 3
     default_max_time = 6.0
+    fall_hip_height = FALL_HIP_HEIGHT
 
     def _term_names(self) -> tuple[str, ...]:
         return ("lift", "progress", "clearance", "collision", "energy")
@@ -395,7 +421,7 @@ class BoomHopEnv(LegHopEnv):
         return obs, info
 
     def _ended(self) -> bool:
-        return super()._ended() or self._collided or self.plant.hip_height() < FALL_HIP_HEIGHT
+        return super()._ended() or self._collided or self.plant.hip_height() < self.fall_hip_height
 
     def _info(self) -> dict:
         info = super()._info()

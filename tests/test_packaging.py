@@ -35,7 +35,8 @@ def test_wheel_maps_the_top_level_folders(tmp_path):
     wheel = next(tmp_path.glob("vllsa_gym-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())
     for module in ("vllsa_gym/__init__.py", "vllsa_gym/actuator.py", "vllsa_gym/envs/__init__.py",
-                   "vllsa_gym/baselines/__init__.py", "vllsa_gym/agents/__init__.py", "vllsa_gym/deploy/__init__.py"):
+                   "vllsa_gym/baselines/__init__.py", "vllsa_gym/agents/__init__.py", "vllsa_gym/deploy/__init__.py",
+                   "vllsa_gym/envs/native/leg_ticks.c"):  # the single env's C tick, compiled on first use
         assert module in names
     assert not any(n.startswith(("envs/", "deploy/", "tests/")) for n in names)
     entry = [n for n in names if n.endswith("entry_points.txt")]

@@ -1,0 +1,367 @@
+/* The single leg env's control ticks in C: controller, plant and the env's per-tick bookkeeping.
+
+   One call of vllsa_leg_ticks() runs up to n control ticks of a LegHopEnv
+   (vllsa_gym.envs.hop_env) on its MjModel / MjData, with the same arithmetic,
+   in the same order, as the Python tick it replaces:
+
+     LegHopEnv._tick  ->  HopController.tick (VirtualModelController.foot_state_single,
+                          HopPhaseMachine._update_single, vllsa_knee_torque, torques_single)
+                      ->  command DelayLine  ->  LegPlant.tick (JointMotor, SliderDrive.step,
+                          torque_unchecked, mj_step, EnergyMeter)  ->  feedback DelayLine
+     LegHopEnv.step   ->  reward terms, BoomHopEnv._step_terms, the end and time-limit checks.
+
+   Every number comes in through three double arrays whose slots are named in
+   layout.h, which vllsa_gym/envs/native_tick.py writes from its field lists:
+   cfg (constants of the episode), st (the state carried from call to call) and
+   out (what this call produced).  Python's float semantics are kept: IEEE
+   doubles, no FMA contraction (-ffp-contract=off), min/max as Python's
+   builtins pick their operands.  tests/test_native_tick.py checks that a
+   rollout through this kernel equals the Python tick's bit for bit. */
+
+#include <math.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#include "layout.h"
+
+/* Python's min(a, b) / max(a, b): the first argument unless the second is strictly smaller / larger. */
+static double py_min(double a, double b) { return b < a ? b : a; }
+static double py_max(double a, double b) { return b > a ? b : a; }
+static double clip(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+static double sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
+
+/* -- the leaf spring, eq. 1-3 (vllsa_gym.actuator *_unchecked); g = (gain, A = a/L, L) ------------- */
+static double spring_D(const double *g, double x, double *u_out) {
+  double A = g[1];
+  double u = A + 1.0 - x / g[2];
+  if (u_out) *u_out = u;
+  return u * u * u - A * A * A;
+}
+
+static double spring_torque(const double *g, double q, double x) {
+  double D = spring_D(g, x, NULL);
+  return -g[0] * cos(q) * sin(q) / D;
+}
+
+static double spring_stiffness0(const double *g, double x) { /* K(0, x) */
+  double D = spring_D(g, x, NULL);
+  double c = cos(0.0), s = sin(0.0);
+  return g[0] * (c * c - s * s) / D;
+}
+
+static double spring_slider_force(const double *g, double q, double x) {
+  double u;
+  double D = spring_D(g, x, &u);
+  double s = sin(q);
+  return -1.5 * g[0] / g[2] * u * u * s * s / (D * D);
+}
+
+/* -- EnergyMeter.add: trapezoid, the first sample counts as its own predecessor ------------------ */
+static void meter_add(double *st, int energy, int last, int has_last, double power, double dt) {
+  double previous = st[has_last] != 0.0 ? st[last] : power;
+  st[energy] = st[energy] + 0.5 * (previous + power) * dt;
+  st[last] = power;
+  st[has_last] = 1.0;
+}
+
+/* -- JointMotor -------------------------------------------------------------------------------- */
+static double motor_saturate(double tau, double peak) {
+  return tau < -peak ? -peak : (tau > peak ? peak : tau);
+}
+
+static double motor_power(const double *cfg, int base, double tau, double omega) {
+  double current = tau / cfg[base + M_K_T];
+  double power = cfg[base + M_R] * current * current + tau * omega;
+  if (cfg[base + M_REGEN] != 0.0) return power;
+  return power > 0.0 ? power : 0.0;
+}
+
+/* -- SliderDrive.step (the float path) --------------------------------------------------------- */
+static void slider_step(const double *cfg, double *st, double dt, double x_cmd, double q) {
+  const double *g = cfg + CFG_P_GAIN;
+  double ramp_dt = cfg[CFG_S_FORCE_RAMP] * dt;
+  x_cmd = clip(x_cmd, cfg[CFG_S_X_MIN], cfg[CFG_S_X_MAX]);
+  double x = st[ST_SL_X];
+  double error = x_cmd - x;
+  double direction = fabs(error) > cfg[CFG_S_TOLERANCE] ? sign(error) : 0.0;
+  int restarted = direction != st[ST_SL_DIRECTION];
+  double force_limit = restarted ? 0.0 : st[ST_SL_FORCE_LIMIT];
+  int commanded = direction != 0.0;
+  force_limit = commanded ? py_min(force_limit + ramp_dt, cfg[CFG_S_F_STALL]) : 0.0;
+  double pull = spring_slider_force(g, q, x);
+  double resistance = py_max(cfg[CFG_S_F_C0] + cfg[CFG_S_MU] * fabs(pull) - direction * pull, 0.0);
+  double breakaway = py_max(cfg[CFG_S_BREAKAWAY] * spring_stiffness0(g, x), resistance);
+  int was_moving = st[ST_SL_V] != 0.0 && !restarted;
+  int moving = commanded && (was_moving || force_limit >= breakaway);
+  double moving_fraction = was_moving ? 1.0 : clip((force_limit - breakaway) / ramp_dt, 0.0, 1.0);
+  force_limit = moving ? py_max(force_limit, resistance) : force_limit;
+  double line_speed = cfg[CFG_S_V_NL] * py_max(1.0 - resistance / cfg[CFG_S_F_STALL], 0.0);
+  double speed = moving ? py_min(cfg[CFG_S_V_SET], line_speed) * moving_fraction : 0.0;
+  double step = py_min(speed * dt, fabs(error)) * direction;
+  double drive_force = moving ? resistance : force_limit;
+  double power = commanded ? cfg[CFG_S_P_HOLD] + drive_force * cfg[CFG_S_V_NL] / cfg[CFG_S_ETA] : cfg[CFG_S_P_HOLD];
+  meter_add(st, ST_SL_ENERGY, ST_SL_LAST_POWER, ST_SL_HAS_LAST, power, dt);
+  st[ST_SL_POWER] = power;
+  st[ST_SL_SPEED] = speed;
+  st[ST_SL_X] = x + step;
+  st[ST_SL_V] = step / dt;
+  st[ST_SL_FORCE_LIMIT] = force_limit;
+  st[ST_SL_DIRECTION] = direction;
+}
+
+/* -- DelayLine: ticks pushes of delay, holding the first value until filled ---------------------- */
+static void delay_push(double *buf, int width, int ticks, double *start, double *count, double *value) {
+  if (ticks == 0) return;
+  int cap = ticks + 1, s = (int)*start, n = (int)*count;
+  if (n < cap) {
+    memcpy(buf + ((s + n) % cap) * width, value, sizeof(double) * width);
+    *count = n + 1;
+  } else {
+    memcpy(buf + s * width, value, sizeof(double) * width); /* the oldest leaves, the new one enters */
+    s = (s + 1) % cap;
+    *start = s;
+  }
+  memcpy(value, buf + ((int)*start) * width, sizeof(double) * width);
+}
+
+/* -- HopPhaseMachine._enter_single --------------------------------------------------------------- */
+static void enter_phase(const double *cfg, double *st, double *out, int phase) {
+  st[ST_PM_PHASE] = phase;
+  st[ST_PM_START] = st[ST_PM_TICK];
+  st[ST_PM_DEADLINE] = st[ST_PM_TICK] + cfg[CFG_TIMEOUT + phase];
+  st[ST_PM_TD_N] = st[ST_PM_SETTLE_N] = 0.0;
+  st[ST_PM_ARMED] = st[ST_PM_RELEASED] = 0.0;
+  if (phase == PHASE_EXTENSION) st[ST_PM_HOPS] += 1.0;
+  out[OUT_NEW_PHASE] = phase;
+}
+
+/* HopPhaseMachine._update_single: advances st's machine; returns 1 and sets out[OUT_NEW_PHASE] on a change. */
+static int machine_update(const double *cfg, double *st, double *out, double h, double h_dot, double theta_K,
+                          int ready) {
+  double tick = st[ST_PM_TICK] = st[ST_PM_TICK] + 1.0;
+  int p = (int)st[ST_PM_PHASE];
+  int next = -1, td = 0, quiet = 0;
+  if (p == PHASE_EXTENSION) {
+    if (h >= cfg[CFG_H_E_REACHED]) next = PHASE_RETRACTION;
+  } else if (p == PHASE_RETRACTION) {
+    if (ready) st[ST_PM_RELEASED] = 1.0;
+    if (st[ST_PM_RELEASED] != 0.0) {
+      if (h <= cfg[CFG_H_R_REACHED]) next = PHASE_EXTEND_BACK;
+      else if (theta_K >= cfg[CFG_KNEE_LIMIT]) next = PHASE_EXTEND_BACK;
+    }
+  } else if (p == PHASE_EXTEND_BACK) {
+    if (h_dot > cfg[CFG_ARM_RATE]) st[ST_PM_ARMED] = 1.0;
+    td = st[ST_PM_ARMED] != 0.0 && h <= cfg[CFG_TD_DEPTH] && h_dot <= cfg[CFG_TD_RATE];
+  } else if (p == PHASE_LANDING) {
+    quiet = fabs(h_dot) < cfg[CFG_SETTLE_RATE];
+    if (cfg[CFG_CONTINUOUS_HOPS] != 0.0 && st[ST_PM_HOPS] < cfg[CFG_N_HOPS] && h_dot >= 0.0) next = PHASE_EXTENSION;
+  } else if (p == PHASE_STANCE && st[ST_PM_HOPS] < cfg[CFG_N_HOPS]) {
+    quiet = fabs(h_dot) < cfg[CFG_SETTLE_RATE] && cfg[CFG_H0_LOW] <= h && h <= cfg[CFG_H0_HIGH];
+  }
+  st[ST_PM_TD_N] = td ? st[ST_PM_TD_N] + 1.0 : 0.0;
+  st[ST_PM_SETTLE_N] = quiet ? st[ST_PM_SETTLE_N] + 1.0 : 0.0;
+  if (next < 0) {
+    if (st[ST_PM_TD_N] >= cfg[CFG_N_TD]) next = PHASE_LANDING;
+    else if (st[ST_PM_SETTLE_N] >= cfg[CFG_N_SETTLE]) next = p == PHASE_LANDING ? PHASE_STANCE : PHASE_EXTENSION;
+    else if (tick >= st[ST_PM_DEADLINE]) next = p + 1;
+  }
+  if (next < 0) return 0;
+  enter_phase(cfg, st, out, next);
+  return 1;
+}
+
+/* -- the env's MuJoCo-side quantities ------------------------------------------------------------ */
+static int touches(const mjData *d, int geom) {
+  for (int k = 0; k < d->ncon; k++)
+    if (d->contact[k].geom[0] == geom || d->contact[k].geom[1] == geom) return 1;
+  return 0;
+}
+
+static double arc(const double *cfg, const mjData *d) {
+  return cfg[CFG_BOOM_RADIUS] * d->qpos[(int)cfg[CFG_YAW_QPOS]];
+}
+
+/* LegPlant.tick after the torques are known: slider, spring torque, physics, checks, power.
+   sens receives the Sensors fields (SENS_*). */
+static void plant_tick(const mjModel *m, mjData *d, const double *cfg, double *st, double tau_hip, double tau_knee,
+                       double slider_target, double *sens) {
+  const double dt = cfg[CFG_CONTROL_DT];
+  const int knee_qpos = (int)cfg[CFG_KNEE_QPOS], knee_qvel = (int)cfg[CFG_KNEE_QVEL];
+  const int hip_qpos = (int)cfg[CFG_HIP_QPOS], hip_qvel = (int)cfg[CFG_HIP_QVEL];
+  tau_hip = motor_saturate(tau_hip, cfg[CFG_HIP_MOTOR + M_PEAK]);
+  tau_knee = motor_saturate(tau_knee, cfg[CFG_KNEE_MOTOR + M_PEAK]);
+  /* LegPlant.deflection: the plant's nominal θ0, i, q_max */
+  double q = (d->qpos[knee_qpos] - cfg[CFG_P_THETA0]) / cfg[CFG_P_I];
+  q = q < 0.0 ? 0.0 : (q > cfg[CFG_P_Q_MAX] ? cfg[CFG_P_Q_MAX] : q);
+  slider_step(cfg, st, dt, slider_target, q);
+  double tau_vllsa = 0.0;
+  if (cfg[CFG_P_CONNECTED] != 0.0) {
+    q = (d->qpos[knee_qpos] - cfg[CFG_P_THETA0]) / cfg[CFG_P_I];
+    q = q < 0.0 ? 0.0 : (q > cfg[CFG_P_Q_MAX] ? cfg[CFG_P_Q_MAX] : q);
+    tau_vllsa = spring_torque(cfg + CFG_P_GAIN, q, st[ST_SL_X]) / cfg[CFG_P_I];
+  }
+  st[ST_TAU_VLLSA] = tau_vllsa;
+  d->qfrc_applied[knee_qvel] = tau_vllsa;
+  d->ctrl[(int)cfg[CFG_HIP_ACTUATOR]] = tau_hip;
+  d->ctrl[(int)cfg[CFG_KNEE_ACTUATOR]] = tau_knee;
+  for (int k = 0; k < (int)cfg[CFG_SUBSTEPS]; k++) mj_step(m, d);
+  st[ST_TAU_MOTOR_HIP] = tau_hip;
+  st[ST_TAU_MOTOR_KNEE] = tau_knee;
+  double sum_q = 0.0, sum_v = 0.0;
+  for (int k = 0; k < m->nq; k++) sum_q += d->qpos[k];
+  for (int k = 0; k < m->nv; k++) sum_v += d->qvel[k];
+  if (!isfinite(sum_q + sum_v)) {
+    st[ST_SIM_ERROR] = SIM_ERROR_NON_FINITE;
+  } else {
+    static const int unstable[3] = {mjWARN_BADQACC, mjWARN_BADQVEL, mjWARN_BADQPOS};
+    for (int k = 0; k < 3; k++)
+      if (d->warning[unstable[k]].number) {
+        st[ST_SIM_ERROR] = SIM_ERROR_UNSTABLE + k;
+        break;
+      }
+  }
+  double w_hip = d->qvel[hip_qvel], w_knee = d->qvel[knee_qvel];
+  double p_hip = motor_power(cfg, CFG_HIP_MOTOR, tau_hip, w_hip);
+  double p_knee = motor_power(cfg, CFG_KNEE_MOTOR, tau_knee, w_knee);
+  meter_add(st, ST_HIP_ENERGY, ST_HIP_LAST_POWER, ST_HIP_HAS_LAST, p_hip, dt);
+  meter_add(st, ST_KNEE_ENERGY, ST_KNEE_LAST_POWER, ST_KNEE_HAS_LAST, p_knee, dt);
+  st[ST_POWER_HIP] = p_hip;
+  st[ST_POWER_KNEE] = p_knee;
+  sens[SENS_THETA_H] = d->qpos[hip_qpos];
+  sens[SENS_THETA_K] = d->qpos[knee_qpos];
+  sens[SENS_DTHETA_H] = w_hip;
+  sens[SENS_DTHETA_K] = w_knee;
+  sens[SENS_SLIDER_X] = st[ST_SL_X];
+  sens[SENS_CURRENT_HIP] = tau_hip / cfg[CFG_HIP_MOTOR + M_K_T];
+  sens[SENS_CURRENT_KNEE] = tau_knee / cfg[CFG_KNEE_MOTOR + M_K_T];
+}
+
+/* One LegHopEnv._tick.  Returns STATUS_OK, or STATUS_CONTROLLER_INPUT / STATUS_CONTROLLER_OUTPUT when
+   the controller would raise (nothing of the tick is done then: Python reruns it and raises). */
+static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, double *out) {
+  const double *in = st + ST_MEASURED;
+  double theta_H = in[SENS_THETA_H], theta_K = in[SENS_THETA_K];
+  double dtheta_H = in[SENS_DTHETA_H], dtheta_K = in[SENS_DTHETA_K], slider_x = in[SENS_SLIDER_X];
+  int phase = (int)st[ST_PM_PHASE];
+  /* Targets.target_offset */
+  double off_d = 0.0, off_h = 0.0;
+  if (phase != PHASE_INITIAL) {
+    off_d = st[ST_DD];
+    off_h = phase == PHASE_RETRACTION ? st[ST_DH_RETRACT] : st[ST_DH_EXTEND];
+  }
+  st[ST_OFF_D] = off_d;
+  st[ST_OFF_H] = off_h;
+  int ready = st[ST_DECIDED] != 0.0 && fabs(slider_x - st[ST_SLIDER_TARGET]) <= cfg[CFG_TOLERANCE];
+  /* VirtualModelController.foot_state_single */
+  if (!isfinite(theta_H + theta_K + dtheta_H + dtheta_K)) return STATUS_CONTROLLER_INPUT;
+  double L_T = cfg[CFG_L_T], L_S = cfg[CFG_L_S];
+  double shank = theta_H - theta_K;
+  double c_t = L_T * cos(theta_H), s_t = L_T * sin(theta_H);
+  double c_s = L_S * cos(shank), s_s = L_S * sin(shank);
+  double j00 = c_t + c_s, j10 = -s_t - s_s, j01 = -c_s, j11 = s_s;
+  double fd = s_t + s_s, fh = c_t + c_s;
+  double fd_dot = j00 * dtheta_H - c_s * dtheta_K, fh_dot = j10 * dtheta_H + s_s * dtheta_K;
+  if (!isfinite(fh + fh_dot + theta_K)) return STATUS_CONTROLLER_INPUT;
+  double saved[ST_SIZE];
+  memcpy(saved, st, sizeof saved);
+  out[OUT_NEW_PHASE] = -1.0;
+  int changed = machine_update(cfg, st, out, fh, fh_dot, theta_K, ready);
+  /* HopController.vllsa_knee_torque: the controller's nominal spring */
+  double tau_est = 0.0;
+  if (cfg[CFG_C_CONNECTED] != 0.0) {
+    double q = py_min(py_max((theta_K - cfg[CFG_C_THETA0]) / cfg[CFG_C_I], 0.0), cfg[CFG_C_Q_MAX]);
+    tau_est = spring_torque(cfg + CFG_C_GAIN, q, slider_x) / cfg[CFG_C_I];
+  }
+  /* HopPhaseMachine.r_d, kp, kd, contact; VirtualModelController.torques_single */
+  int p = (int)st[ST_PM_PHASE];
+  int target = (p == PHASE_RETRACTION && st[ST_PM_RELEASED] == 0.0) ? PHASE_EXTENSION : p;
+  double r0 = cfg[CFG_TARGETS + 2 * target], r1 = cfg[CFG_TARGETS + 2 * target + 1];
+  if (off_d != 0.0 || off_h != 0.0) {
+    r0 = r0 + off_d;
+    r1 = r1 + off_h;
+  }
+  double F_d = cfg[CFG_KP + 2 * p] * (r0 - fd) - cfg[CFG_KD + 2 * p] * fd_dot;
+  double F_h = cfg[CFG_KP + 2 * p + 1] * (r1 - fh) - cfg[CFG_KD + 2 * p + 1] * fh_dot;
+  if (cfg[CFG_CONTACT + p] != 0.0) F_h += cfg[CFG_WEIGHT];
+  double tau_hip = j00 * F_d + j10 * F_h;
+  double tau_kn = j01 * F_d + j11 * F_h - tau_est;
+  if (!isfinite(tau_hip + tau_kn)) {
+    memcpy(st, saved, sizeof saved);
+    return STATUS_CONTROLLER_OUTPUT;
+  }
+  double peak_h = cfg[CFG_C_PEAK_HIP], peak_k = cfg[CFG_C_PEAK_KNEE];
+  tau_hip = tau_hip > peak_h ? peak_h : (tau_hip < -peak_h ? -peak_h : tau_hip);
+  tau_kn = tau_kn > peak_k ? peak_k : (tau_kn < -peak_k ? -peak_k : tau_kn);
+  /* command delay, plant, feedback delay */
+  double command[2] = {tau_hip, tau_kn};
+  delay_push(st + ST_CMD_BUFFER, 2, (int)cfg[CFG_CMD_LATENCY], st + ST_CMD_START, st + ST_CMD_COUNT, command);
+  double sens[SENS_SIZE];
+  plant_tick(m, d, cfg, st, command[0], command[1], st[ST_SLIDER_TARGET], sens);
+  memcpy(st + ST_SENSORS, sens, sizeof sens);
+  delay_push(st + ST_FB_BUFFER, SENS_SIZE, (int)cfg[CFG_FB_LATENCY], st + ST_FB_START, st + ST_FB_COUNT, sens);
+  memcpy(st + ST_MEASURED, sens, sizeof sens);
+  st[ST_TICK_COUNT] += 1.0;
+  /* the env's events: at most one phase change per tick */
+  out[OUT_LANDED] = -1.0;
+  if (changed) {
+    int n = (int)out[OUT_N_EVENTS];
+    double *row = out + OUT_EVENTS + EVENT_WIDTH * n;
+    row[0] = st[ST_TICK_COUNT];
+    row[1] = out[OUT_NEW_PHASE];
+    row[2] = 0.0;
+    if (p == PHASE_RETRACTION) st[ST_DECIDED] = 0.0;
+    if (p == PHASE_LANDING) {
+      row[2] = out[OUT_LANDED] = st[ST_HOP_PEAK];
+      st[ST_HOP_PEAK] = 0.0;
+    }
+    out[OUT_N_EVENTS] = n + 1;
+  }
+  if (p == PHASE_EXTENSION || p == PHASE_RETRACTION || p == PHASE_EXTEND_BACK) {
+    double foot = d->site_xpos[3 * (int)cfg[CFG_FOOT_SITE] + 2] - cfg[CFG_FOOT_RADIUS];
+    st[ST_HOP_PEAK] = py_max(st[ST_HOP_PEAK], foot);
+  }
+  return STATUS_OK;
+}
+
+/* Up to n ticks of LegHopEnv.step (check_end = 1) or of reset's settling (check_end = 0: ticks only).
+   Returns the ticks done; out[OUT_STATUS] says why it stopped. */
+int vllsa_leg_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, int n, int check_end) {
+  out[OUT_N_EVENTS] = 0.0; /* OUT_LIFT ... OUT_COLLISION come in as the step's terms so far */
+  out[OUT_STATUS] = STATUS_OK;
+  int done = 0;
+  while (done < n) {
+    int status = env_tick(m, d, cfg, st, out);
+    if (status != STATUS_OK) {
+      out[OUT_STATUS] = status;
+      return done;
+    }
+    done++;
+    if (!check_end) continue;
+    if (out[OUT_LANDED] >= -0.5) out[OUT_LIFT] = out[OUT_LIFT] + cfg[CFG_W_LIFT] * out[OUT_LANDED];
+    int ended = st[ST_PM_PHASE] == PHASE_STANCE && st[ST_PM_HOPS] >= cfg[CFG_N_HOPS];
+    if (cfg[CFG_BOOM] != 0.0) { /* BoomHopEnv._step_terms and _ended */
+      double a = arc(cfg, d);
+      out[OUT_PROGRESS] += cfg[CFG_W_PROGRESS] * (a - st[ST_ARC_LAST]);
+      st[ST_ARC_LAST] = a;
+      if (touches(d, (int)cfg[CFG_OBSTACLE_GEOM]) && st[ST_COLLIDED] == 0.0) {
+        st[ST_COLLIDED] = 1.0;
+        out[OUT_COLLISION] -= cfg[CFG_W_COLLISION];
+      }
+      if (st[ST_CLEARED] == 0.0 && st[ST_COLLIDED] == 0.0 && a - cfg[CFG_ARC_START] > cfg[CFG_CLEAR_ARC]) {
+        st[ST_CLEARED] = 1.0;
+        out[OUT_CLEARANCE] += cfg[CFG_W_CLEARANCE];
+      }
+      ended = ended || st[ST_COLLIDED] != 0.0 || d->site_xpos[3 * (int)cfg[CFG_HIP_SITE] + 2] < cfg[CFG_FALL_HEIGHT];
+    }
+    if (st[ST_SIM_ERROR] != 0.0 || ended) {
+      out[OUT_STATUS] = STATUS_TERMINATED;
+      return done;
+    }
+    if (st[ST_TICK_COUNT] >= cfg[CFG_MAX_TICKS]) {
+      out[OUT_STATUS] = STATUS_TRUNCATED;
+      return done;
+    }
+  }
+  return done;
+}

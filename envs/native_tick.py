@@ -1,0 +1,427 @@
+"""The single leg env's control ticks in C (``envs/native/leg_ticks.c``), compiled on first use.
+
+:class:`NativeTicker` runs a :class:`~vllsa_gym.envs.hop_env.LegHopEnv`'s ticks
+(controller, plant, the env's per-tick reward terms and end checks) in one C
+call per ``step``: MuJoCo's ``mj_step`` is then called from C, and the Python
+left per tick is none.  The kernel does the Python tick's arithmetic in the same
+order (``tests/test_native_tick.py`` checks whole rollouts bit for bit), so a
+rollout does not depend on which path ran it.  The Python classes stay the
+reference: the robot (``vllsa_gym.deploy``) runs them, and the env falls back
+to them wherever the kernel does not apply (:func:`unsupported_reason`).
+
+The kernel's numbers travel in three float64 arrays whose slots are named
+below (``_CFG``, ``_ST``, ``_OUT``); :func:`layout_header` turns the lists into
+the C header ``layout.h``, so the layout is written once.
+
+The shared library is built with the system C compiler (``$CC``, default
+``cc``) against the headers and ``libmujoco`` of the installed ``mujoco``
+wheel, into ``$VLLSA_GYM_CACHE`` (default ``~/.cache/vllsa_gym``), named by a
+hash of its source, so a new version rebuilds and parallel processes share it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import sys
+import tempfile
+import warnings
+from functools import lru_cache
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from vllsa_gym.actions import Targets
+from vllsa_gym.actuator import _gain
+from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH
+from vllsa_gym.envs.plant import INSTABILITY_WARNINGS, Sensors
+from vllsa_gym.phases import _PHASES, Phase
+
+SOURCE = Path(__file__).resolve().parent / "native" / "leg_ticks.c"
+"""The kernel's C source."""
+MAX_LATENCY = 64
+"""Longest command or feedback latency [ticks] the kernel's delay buffers hold."""
+COMPILE_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-std=c99")
+"""Compiler flags: no FMA contraction and no fast-math, so that C rounds as Python does."""
+
+_SENSORS = ("theta_H", "theta_K", "dtheta_H", "dtheta_K", "slider_x", "current_hip", "current_knee")
+_MOTOR = ("PEAK", "K_T", "R", "REGEN")  # slots of a joint-motor block
+_N_PHASES = len(Phase)
+
+_CFG = (  # constants of an episode: (name, size)
+    ("CONTROL_DT", 1), ("SUBSTEPS", 1), ("HIP_QPOS", 1), ("KNEE_QPOS", 1), ("HIP_QVEL", 1), ("KNEE_QVEL", 1),
+    ("HIP_ACTUATOR", 1), ("KNEE_ACTUATOR", 1), ("FOOT_SITE", 1), ("HIP_SITE", 1), ("FOOT_RADIUS", 1),
+    # the plant: its (possibly randomised) spring, slider and motors; θ0, i, q_max as LegPlant caches them
+    ("P_THETA0", 1), ("P_I", 1), ("P_Q_MAX", 1), ("P_GAIN", 3), ("P_CONNECTED", 1),
+    ("S_X_MIN", 1), ("S_X_MAX", 1), ("S_TOLERANCE", 1), ("S_FORCE_RAMP", 1), ("S_F_STALL", 1), ("S_F_C0", 1),
+    ("S_MU", 1), ("S_BREAKAWAY", 1), ("S_V_NL", 1), ("S_V_SET", 1), ("S_P_HOLD", 1), ("S_ETA", 1),
+    ("HIP_MOTOR", len(_MOTOR)), ("KNEE_MOTOR", len(_MOTOR)),
+    # the controller: nominal model, VMC, phase machine
+    ("C_THETA0", 1), ("C_I", 1), ("C_Q_MAX", 1), ("C_GAIN", 3), ("C_CONNECTED", 1),
+    ("L_T", 1), ("L_S", 1), ("WEIGHT", 1), ("C_PEAK_HIP", 1), ("C_PEAK_KNEE", 1),
+    ("H_E_REACHED", 1), ("H_R_REACHED", 1), ("KNEE_LIMIT", 1), ("N_TD", 1), ("N_SETTLE", 1), ("TD_DEPTH", 1),
+    ("TD_RATE", 1), ("ARM_RATE", 1), ("SETTLE_RATE", 1), ("H0_LOW", 1), ("H0_HIGH", 1), ("CONTINUOUS_HOPS", 1),
+    ("N_HOPS", 1), ("TIMEOUT", _N_PHASES), ("TARGETS", 2 * _N_PHASES), ("KP", 2 * _N_PHASES),
+    ("KD", 2 * _N_PHASES), ("CONTACT", _N_PHASES),
+    # the env
+    ("TOLERANCE", 1), ("CMD_LATENCY", 1), ("FB_LATENCY", 1), ("MAX_TICKS", 1), ("W_LIFT", 1),
+    ("BOOM", 1), ("BOOM_RADIUS", 1), ("YAW_QPOS", 1), ("OBSTACLE_GEOM", 1), ("ARC_START", 1), ("CLEAR_ARC", 1),
+    ("FALL_HEIGHT", 1), ("W_PROGRESS", 1), ("W_COLLISION", 1), ("W_CLEARANCE", 1),
+)
+_MACHINE = ("PM_TICK", "PM_PHASE", "PM_START", "PM_DEADLINE", "PM_HOPS", "PM_TD_N", "PM_SETTLE_N", "PM_ARMED",
+            "PM_RELEASED")
+_SLIDER = ("SL_X", "SL_V", "SL_FORCE_LIMIT", "SL_DIRECTION", "SL_POWER", "SL_SPEED", "SL_ENERGY",
+           "SL_LAST_POWER", "SL_HAS_LAST")
+_PLANT = ("TAU_MOTOR_HIP", "TAU_MOTOR_KNEE", "TAU_VLLSA", "POWER_HIP", "POWER_KNEE", "HIP_ENERGY",
+          "HIP_LAST_POWER", "HIP_HAS_LAST", "KNEE_ENERGY", "KNEE_LAST_POWER", "KNEE_HAS_LAST", "SIM_ERROR")
+_ENV = ("TICK_COUNT", "DECIDED", "SLIDER_TARGET", "DD", "DH_EXTEND", "DH_RETRACT", "OFF_D", "OFF_H",
+        "HOP_PEAK", "ARC_LAST", "COLLIDED", "CLEARED")
+_ST = (  # the state carried from call to call: (name, size)
+    *((name, 1) for name in _MACHINE + _SLIDER + _PLANT + _ENV),
+    ("SENSORS", len(_SENSORS)), ("MEASURED", len(_SENSORS)),
+    ("CMD_START", 1), ("CMD_COUNT", 1), ("CMD_BUFFER", 2 * (MAX_LATENCY + 1)),
+    ("FB_START", 1), ("FB_COUNT", 1), ("FB_BUFFER", len(_SENSORS) * (MAX_LATENCY + 1)),
+)
+EVENT_WIDTH = 3  # an event row: env tick count, entered phase, the hop's lift [m] (LANDING) or 0
+_OUT = (("STATUS", 1), ("N_EVENTS", 1), ("NEW_PHASE", 1), ("LANDED", 1), ("LIFT", 1), ("PROGRESS", 1),
+        ("CLEARANCE", 1), ("COLLISION", 1), ("EVENTS", 0))  # EVENTS: EVENT_WIDTH per tick of the call
+_STATUS = ("OK", "TERMINATED", "TRUNCATED", "CONTROLLER_INPUT", "CONTROLLER_OUTPUT")
+_SIM_ERRORS = ("", "non-finite state", *(f"unstable simulation ({what})" for _, what in INSTABILITY_WARNINGS))
+
+
+def _offsets(fields) -> dict[str, int]:
+    offsets, at = {}, 0
+    for name, size in fields:
+        offsets[name] = at
+        at += size
+    offsets["SIZE"] = at
+    return offsets
+
+
+CFG, ST, OUT = _offsets(_CFG), _offsets(_ST), _offsets(_OUT)
+"""Slot offsets of the three arrays by name (``"SIZE"``: the length; OUT grows by the events)."""
+
+
+def layout_header() -> str:
+    """The C header ``layout.h`` of the kernel: every slot offset and code as a ``#define``."""
+    lines = ["/* written by vllsa_gym/envs/native_tick.py: do not edit */"]
+    for prefix, offsets in (("CFG", CFG), ("ST", ST), ("OUT", OUT)):
+        lines += [f"#define {prefix}_{name} {at}" for name, at in offsets.items()]
+    lines += [f"#define SENS_{name.upper()} {k}" for k, name in enumerate(_SENSORS)]
+    lines.append(f"#define SENS_SIZE {len(_SENSORS)}")
+    lines += [f"#define M_{name} {k}" for k, name in enumerate(_MOTOR)]
+    lines += [f"#define PHASE_{p.name} {int(p)}" for p in Phase]
+    lines += [f"#define STATUS_{name} {k}" for k, name in enumerate(_STATUS)]
+    lines += ["#define SIM_ERROR_NON_FINITE 1", "#define SIM_ERROR_UNSTABLE 2", f"#define EVENT_WIDTH {EVENT_WIDTH}"]
+    return "\n".join(lines) + "\n"
+
+
+def _mujoco_dir() -> Path:
+    return Path(mujoco.__file__).resolve().parent
+
+
+def _library_path() -> Path:
+    header = layout_header()
+    key = hashlib.sha256()
+    for part in (SOURCE.read_bytes(), header.encode(), mujoco.__version__.encode(), " ".join(COMPILE_FLAGS).encode(),
+                 sys.platform.encode()):
+        key.update(part)
+    cache = Path(os.environ.get("VLLSA_GYM_CACHE") or Path.home() / ".cache" / "vllsa_gym")
+    return cache / f"leg_ticks-{key.hexdigest()[:16]}.so"
+
+
+def build_library() -> Path:
+    """Compile the kernel (once per source version) and return the shared library's path.
+
+    Raises:
+        RuntimeError: no C compiler, or it failed (its message is included).
+    """
+    target = _library_path()
+    if target.exists():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    mj = _mujoco_dir()
+    libs = sorted(mj.glob("libmujoco.so*"))
+    if not libs:
+        raise RuntimeError(f"no libmujoco.so* in {mj}; the native tick needs the mujoco wheel's library")
+    compiler = os.environ.get("CC", "cc")
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        Path(tmp, "layout.h").write_text(layout_header())
+        built = Path(tmp, target.name)
+        command = [compiler, *COMPILE_FLAGS, f"-I{tmp}", f"-I{mj / 'include'}", str(SOURCE), "-o", str(built),
+                   f"-L{mj}", f"-l:{libs[0].name}", f"-Wl,-rpath,{mj}", "-lm"]
+        try:
+            result = subprocess.run(command, capture_output=True, text=True)
+        except OSError as err:
+            raise RuntimeError(f"C compiler {compiler!r} not found ({err}); set CC or install one (e.g. gcc)") from err
+        if result.returncode != 0:
+            raise RuntimeError(f"compiling {SOURCE.name} failed ({' '.join(command)}):\n{result.stderr.strip()}")
+        os.replace(built, target)  # atomic: another process may build the same file at once
+    return target
+
+
+@lru_cache(maxsize=1)
+def load_kernel():
+    """The kernel's C function (built on first use); raises RuntimeError when it cannot be built."""
+    lib = ctypes.CDLL(str(build_library()))
+    fn = lib.vllsa_leg_ticks
+    fn.restype = ctypes.c_int
+    fn.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int, ctypes.c_int]
+    return fn
+
+
+def unsupported_reason(env) -> str:
+    """Why ``env`` must tick in Python ("" when the kernel applies)."""
+    o = env.sim2real
+    if env.record_ticks:
+        return "record_ticks=True (the per-tick trace is recorded in Python)"
+    if o.encoder_noise or o.rate_noise or o.current_noise:
+        return "sensor noise is on (drawn from the env's generator tick by tick)"
+    if max(o.command_latency, o.feedback_latency) > MAX_LATENCY:
+        return f"a latency over {MAX_LATENCY} ticks"
+    return ""
+
+
+_warned: set[str] = set()
+
+
+def kernel_or_none(env, required: bool | None):
+    """The ticker for ``env``: required=None uses it where it applies and can be built (else warns once
+    and returns None), True raises ValueError/RuntimeError instead, False returns None."""
+    if required is False:
+        return None
+    reason = unsupported_reason(env)
+    if reason:
+        if required:
+            raise ValueError(f"native_tick=True is not valid with {reason}; valid: native_tick=None or False")
+        return None
+    try:
+        load_kernel()
+    except RuntimeError as err:
+        if required:
+            raise
+        if str(err) not in _warned:
+            _warned.add(str(err))
+            warnings.warn(f"the native tick is unavailable, the env ticks in Python (about 4x slower): {err}",
+                          RuntimeWarning, stacklevel=3)
+        return None
+    return NativeTicker(env)
+
+
+class NativeTicker:
+    """Runs a :class:`~vllsa_gym.envs.hop_env.LegHopEnv`'s ticks in the C kernel.
+
+    The env's objects (plant, controller, phase machine, slider, meters, delay
+    lines) stay the state's owners: each call copies their state in and back.
+    It holds no pointer between calls, so a copied or unpickled env ticks its
+    own MuJoCo data.
+    """
+
+    def __init__(self, env):
+        self.env = env
+        self.cfg = np.zeros(CFG["SIZE"])
+        self.st = np.zeros(ST["SIZE"])
+        self.out = np.zeros(OUT["SIZE"])
+
+    # -- packing -------------------------------------------------------------
+    def configure(self) -> None:
+        """Copy the episode's constants (call after the plant's parameters and the arc start are set)."""
+        env, plant, ctl = self.env, self.env.plant, self.env.controller
+        c, idx, machine = self.cfg, plant.idx, ctl.machine
+        spring, slider = plant.params.spring, plant.params.slider
+
+        def put(name, value):
+            c[CFG[name]:CFG[name] + np.size(value)] = value
+
+        put("CONTROL_DT", plant.control_dt)
+        put("SUBSTEPS", plant.substeps)
+        for name in ("hip_qpos", "knee_qpos", "hip_qvel", "knee_qvel", "hip_actuator", "knee_actuator", "foot_site",
+                     "hip_site"):
+            put(name.upper(), getattr(idx, name))
+        put("FOOT_RADIUS", plant.foot_radius)
+        put("P_THETA0", plant._theta0)
+        put("P_I", plant._i)
+        put("P_Q_MAX", plant._q_max)
+        put("P_GAIN", (_gain(spring), spring.a / spring.L, spring.L))
+        put("P_CONNECTED", plant.vllsa_connected)
+        for name, attr in (("X_MIN", "x_min"), ("X_MAX", "x_max"), ("TOLERANCE", "tolerance"),
+                           ("FORCE_RAMP", "force_ramp"), ("F_STALL", "F_stall"), ("F_C0", "F_c0"), ("MU", "mu"),
+                           ("BREAKAWAY", "breakaway_per_stiffness"), ("V_NL", "v_nl"), ("V_SET", "v_set"),
+                           ("P_HOLD", "P_hold"), ("ETA", "eta")):
+            put(f"S_{name}", getattr(slider, attr))
+        for name, motor in (("HIP_MOTOR", plant.params.hip_motor), ("KNEE_MOTOR", plant.params.knee_motor)):
+            put(name, (motor.tau_peak, motor.k_t, motor.R, motor.regeneration))
+        nominal = ctl.params.spring
+        put("C_THETA0", ctl._theta0)
+        put("C_I", ctl._i)
+        put("C_Q_MAX", ctl._q_max)
+        put("C_GAIN", (_gain(nominal), nominal.a / nominal.L, nominal.L))
+        put("C_CONNECTED", ctl.vllsa_connected)
+        vmc = ctl.vmc
+        put("L_T", vmc.L_T)
+        put("L_S", vmc.L_S)
+        put("WEIGHT", vmc.weight)
+        put("C_PEAK_HIP", vmc.tau_peak_hip)
+        put("C_PEAK_KNEE", vmc.tau_peak_knee)
+        for name in ("h_e_reached", "h_r_reached", "knee_limit", "n_td", "n_settle", "td_depth", "td_rate",
+                     "arm_rate", "settle_rate"):
+            put(name.upper(), getattr(machine, f"_{name}"))
+        put("H0_LOW", machine._h_0_low)
+        put("H0_HIGH", machine._h_0_high)
+        put("CONTINUOUS_HOPS", machine.gains.continuous_hops)
+        put("N_HOPS", machine.n_hops)
+        put("TIMEOUT", machine._timeout_ticks)
+        put("TARGETS", np.ravel(machine._target_t))
+        put("KP", np.ravel(machine._kp_t))
+        put("KD", np.ravel(machine._kd_t))
+        put("CONTACT", machine._contact_t)
+        put("TOLERANCE", env.params.slider.tolerance)
+        put("CMD_LATENCY", env.sim2real.command_latency)
+        put("FB_LATENCY", env.sim2real.feedback_latency)
+        put("MAX_TICKS", env.max_ticks)
+        put("W_LIFT", env.weights["lift"])
+        boom = idx.yaw_qpos is not None
+        put("BOOM", boom)
+        put("BOOM_RADIUS", BOOM_RADIUS)
+        put("YAW_QPOS", idx.yaw_qpos if boom else 0)
+        put("OBSTACLE_GEOM", idx.obstacle_geom if idx.obstacle_geom is not None else -2)
+        put("ARC_START", env._arc_start)
+        put("CLEAR_ARC", OBSTACLE_ARC + OBSTACLE_DEPTH)
+        put("FALL_HEIGHT", env.fall_hip_height if boom else 0.0)
+        put("W_PROGRESS", env.weights["progress"])
+        put("W_COLLISION", env.weights["collision"])
+        put("W_CLEARANCE", env.weights["clearance"])
+
+    def _pack(self) -> None:
+        env, plant, ctl = self.env, self.env.plant, self.env.controller
+        m, slider, s = ctl.machine, plant.slider, plant.slider.state
+        st = self.st
+        values = {
+            "PM_TICK": m.tick, "PM_PHASE": m._phase, "PM_START": m._start, "PM_DEADLINE": m._deadline,
+            "PM_HOPS": m._hops, "PM_TD_N": m._td_n, "PM_SETTLE_N": m._settle_n, "PM_ARMED": m._armed,
+            "PM_RELEASED": m._released,
+            "SL_X": s.x, "SL_V": s.v, "SL_FORCE_LIMIT": s.force_limit, "SL_DIRECTION": s.direction,
+            "SL_POWER": slider.power, "SL_SPEED": slider.speed,
+            "TAU_MOTOR_HIP": plant.tau_motor[0], "TAU_MOTOR_KNEE": plant.tau_motor[1], "TAU_VLLSA": plant.tau_vllsa,
+            "POWER_HIP": plant.power[0], "POWER_KNEE": plant.power[1],
+            "SIM_ERROR": _SIM_ERRORS.index(plant.sim_error),
+            "TICK_COUNT": env.tick_count, "DECIDED": env._decided, "SLIDER_TARGET": env.slider_target,
+            "DD": env.targets.dd, "DH_EXTEND": env.targets.dh_extend, "DH_RETRACT": env.targets.dh_retract,
+            "OFF_D": ctl.target_offset[0], "OFF_H": ctl.target_offset[1], "HOP_PEAK": env._hop_peak_foot,
+            "ARC_LAST": getattr(env, "_arc_last", 0.0), "COLLIDED": env._collided, "CLEARED": env._cleared,
+        }
+        for name, value in values.items():
+            st[ST[name]] = value
+        for prefix, meter in (("SL", slider.meter), ("HIP", plant.hip_meter), ("KNEE", plant.knee_meter)):
+            _pack_meter(st, prefix, meter)
+        st[ST["SENSORS"]:ST["SENSORS"] + len(_SENSORS)] = _sensor_values(env._sensors)
+        st[ST["MEASURED"]:ST["MEASURED"] + len(_SENSORS)] = _sensor_values(env._measured)
+        _pack_delay(st, "CMD", env._command_delay._buffer, 2)
+        _pack_delay(st, "FB", [_sensor_values(v) for v in env._feedback_delay._buffer], len(_SENSORS))
+
+    def _unpack(self) -> None:
+        env, plant, ctl = self.env, self.env.plant, self.env.controller
+        m, slider, s = ctl.machine, plant.slider, plant.slider.state
+        st = self.st.tolist()
+        m.tick = int(st[ST["PM_TICK"]])
+        m._phase = int(st[ST["PM_PHASE"]])
+        m._start = int(st[ST["PM_START"]])
+        m._deadline = m._start + m._timeout_ticks[m._phase]  # exact where the float slot is not (2**62 + tick)
+        m._hops = int(st[ST["PM_HOPS"]])
+        m._td_n = int(st[ST["PM_TD_N"]])
+        m._settle_n = int(st[ST["PM_SETTLE_N"]])
+        m._armed = bool(st[ST["PM_ARMED"]])
+        m._released = bool(st[ST["PM_RELEASED"]])
+        s.x, s.v = st[ST["SL_X"]], st[ST["SL_V"]]
+        s.force_limit, s.direction = st[ST["SL_FORCE_LIMIT"]], st[ST["SL_DIRECTION"]]
+        slider.power, slider.speed = st[ST["SL_POWER"]], st[ST["SL_SPEED"]]
+        for prefix, meter in (("SL", slider.meter), ("HIP", plant.hip_meter), ("KNEE", plant.knee_meter)):
+            meter.energy = st[ST[f"{prefix}_ENERGY"]]
+            meter.last_power = st[ST[f"{prefix}_LAST_POWER"]] if st[ST[f"{prefix}_HAS_LAST"]] else None
+        plant.tau_motor = (st[ST["TAU_MOTOR_HIP"]], st[ST["TAU_MOTOR_KNEE"]])
+        plant.tau_vllsa = st[ST["TAU_VLLSA"]]
+        plant.power = (st[ST["POWER_HIP"]], st[ST["POWER_KNEE"]], slider.power)
+        plant.sim_error = _SIM_ERRORS[int(st[ST["SIM_ERROR"]])]
+        env.tick_count = int(st[ST["TICK_COUNT"]])
+        env._decided = bool(st[ST["DECIDED"]])
+        ctl.target_offset = (st[ST["OFF_D"]], st[ST["OFF_H"]])
+        env._hop_peak_foot = st[ST["HOP_PEAK"]]
+        if hasattr(env, "_arc_last"):
+            env._arc_last = st[ST["ARC_LAST"]]
+        env._collided, env._cleared = bool(st[ST["COLLIDED"]]), bool(st[ST["CLEARED"]])
+        env._sensors = _sensors(st, ST["SENSORS"])
+        env._measured = _sensors(st, ST["MEASURED"])
+        env._command_delay._buffer = [tuple(row) for row in _unpack_delay(st, "CMD", 2)]
+        feedback = _unpack_delay(st, "FB", len(_SENSORS))
+        env._feedback_delay._buffer = [Sensors(*row) for row in feedback]
+
+    # -- running -------------------------------------------------------------
+    def run(self, n: int, terms: dict | None) -> tuple[int, str]:
+        """Run up to ``n`` ticks; with ``terms`` (a step's reward terms, updated in place) the step's
+        end checks apply, without them (reset's settling) all n ticks run.
+
+        Returns (ticks done, status): ``"OK"``, ``"TERMINATED"``, ``"TRUNCATED"``, or
+        ``"CONTROLLER_INPUT"`` / ``"CONTROLLER_OUTPUT"`` when the next tick's controller would raise
+        (that tick is left to the Python path, which raises its error).
+        """
+        size = OUT["SIZE"] + EVENT_WIDTH * n
+        if self.out.size < size:
+            self.out = np.zeros(size)
+        out = self.out
+        if terms is not None:
+            for name in ("lift", "progress", "clearance", "collision"):
+                out[OUT[name.upper()]] = terms.get(name, 0.0)
+        self._pack()
+        plant = self.env.plant
+        done = load_kernel()(plant.model._address, plant.data._address, self.cfg.ctypes.data, self.st.ctypes.data,
+                             out.ctypes.data, n, terms is not None)
+        self._unpack()
+        env = self.env
+        rows = out[OUT["EVENTS"]:OUT["EVENTS"] + EVENT_WIDTH * int(out[OUT["N_EVENTS"]])].reshape(-1, EVENT_WIDTH)
+        for tick, phase, lift in rows.tolist():
+            phase = _PHASES[int(phase)]
+            env._events.append((int(tick), phase.name))
+            if phase == Phase.LANDING:
+                env._hop_lifts.append(lift)
+        if terms is not None:
+            for name in terms:
+                if name.upper() in OUT:
+                    terms[name] = float(out[OUT[name.upper()]])
+        return done, _STATUS[int(out[OUT["STATUS"]])]
+
+
+def _sensor_values(s: Sensors) -> tuple[float, ...]:
+    return tuple(getattr(s, name) for name in _SENSORS)
+
+
+def _sensors(st: list, at: int) -> Sensors:
+    return Sensors(*st[at:at + len(_SENSORS)])
+
+
+def _pack_meter(st: np.ndarray, prefix: str, meter) -> None:
+    st[ST[f"{prefix}_ENERGY"]] = meter.energy
+    has = meter.last_power is not None
+    st[ST[f"{prefix}_LAST_POWER"]] = meter.last_power if has else 0.0
+    st[ST[f"{prefix}_HAS_LAST"]] = has
+
+
+def _pack_delay(st: np.ndarray, prefix: str, rows: list, width: int) -> None:
+    st[ST[f"{prefix}_START"]] = 0
+    st[ST[f"{prefix}_COUNT"]] = len(rows)
+    if rows:
+        at = ST[f"{prefix}_BUFFER"]
+        st[at:at + width * len(rows)] = np.ravel(rows)
+
+
+def _unpack_delay(st: list, prefix: str, width: int) -> list:
+    start, count = int(st[ST[f"{prefix}_START"]]), int(st[ST[f"{prefix}_COUNT"]])
+    if count == 0:
+        return []
+    at, cap = ST[f"{prefix}_BUFFER"], count  # a full buffer's capacity is its count (ticks + 1)
+    return [st[at + width * ((start + k) % cap):at + width * ((start + k) % cap) + width] for k in range(count)]
+
+
+__all__ = ["NativeTicker", "build_library", "kernel_or_none", "layout_header", "load_kernel", "unsupported_reason"]

@@ -1,0 +1,220 @@
+"""The C tick kernel (vllsa_gym.envs.native_tick) against the Python tick it replaces: bit for bit."""
+
+import dataclasses
+import math
+import warnings
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import vllsa_gym.envs  # noqa: F401  (registers the ids)
+from vllsa_gym.envs import native_tick
+from vllsa_gym.envs.action_modes import ACTION_MODES
+from vllsa_gym.envs.models import BOOM_RADIUS, KNEE_RANGE_RETRACT
+from vllsa_gym.envs.sim2real import Sim2RealOptions
+
+INPLACE, BOOM = "vllsa_gym/InPlaceHop-v0", "vllsa_gym/BoomHop-v0"
+QUICK = dict(max_time=1.2, settle_time=0.05)  # episodes that end in time limits and restart
+
+
+def make(env_id, native, **kwargs):
+    env = gym.make(env_id, native_tick=native, **kwargs).unwrapped
+    assert (env._native is not None) == native
+    return env
+
+
+def episode_log(env, seed, steps, arc=None):
+    """Everything a user sees over ``steps`` steps with autoresets: observations (bytes), rewards,
+    flags, info dicts; ``arc`` [m] moves the boom forward after each reset."""
+    rng = np.random.default_rng(seed)
+    log = []
+
+    def reset(**kw):
+        obs, info = env.reset(**kw)
+        if arc is not None:
+            d = env.plant.data
+            d.qpos[env.plant.idx.yaw_qpos] += arc / BOOM_RADIUS
+            mujoco.mj_forward(env.plant.model, d)
+        log.append((obs.tobytes(), info))
+
+    reset(seed=seed)
+    for _ in range(steps):
+        if env.actions.discrete:
+            action = int(rng.integers(env.action_space.n))
+        else:
+            action = rng.uniform(-1, 1, size=env.action_space.shape).astype(np.float32)
+        obs, reward, terminated, truncated, info = env.step(action)
+        log.append((obs.tobytes(), reward, terminated, truncated, info))
+        if terminated or truncated:
+            reset()
+    return log
+
+
+def internal_state(env):
+    """The state the next step starts from, as the Python objects hold it."""
+    plant, machine = env.plant, env.controller.machine
+    return (machine.tick, machine._phase, machine._start, machine._deadline, machine._hops, machine._td_n,
+            machine._settle_n, machine._armed, machine._released, dataclasses.astuple(plant.slider.state),
+            plant.slider.power, plant.slider.speed, plant.energy, plant.hip_meter.last_power,
+            plant.knee_meter.last_power, plant.slider.meter.last_power, plant.tau_motor, plant.tau_vllsa, plant.power,
+            plant.sim_error, env.tick_count, env._decided, env.controller.target_offset, env._hop_peak_foot,
+            list(env._hop_lifts), list(env._events), env._sensors, env._measured,
+            list(env._command_delay._buffer), list(env._feedback_delay._buffer),
+            plant.data.qpos.tobytes(), plant.data.qvel.tobytes())
+
+
+def assert_same(env_id, steps=90, seed=5, arc=None, **kwargs):
+    runs = []
+    for native in (False, True):
+        env = make(env_id, native, **kwargs)
+        runs.append((episode_log(env, seed, steps, arc), internal_state(env)))
+    (log_py, state_py), (log_c, state_c) = runs
+    assert len(log_py) == len(log_c)
+    for k, (a, b) in enumerate(zip(log_py, log_c)):
+        assert a == b, f"entry {k} differs"
+    assert state_py == state_c
+    return log_py
+
+
+@pytest.mark.parametrize("env_id", [INPLACE, BOOM])
+@pytest.mark.parametrize("action_mode", ACTION_MODES)
+def test_kernel_equals_the_python_tick(env_id, action_mode):
+    log = assert_same(env_id, action_mode=action_mode, **QUICK)
+    assert any(entry[3] for entry in log if len(entry) == 5)  # time limits and resets were in it
+
+
+@pytest.mark.parametrize("env_id", [INPLACE, BOOM])
+def test_kernel_equals_the_python_tick_with_latency_and_randomisation(env_id):
+    sim2real = Sim2RealOptions(command_latency=2, feedback_latency=3, randomize=True)
+    assert_same(env_id, sim2real=sim2real, action_mode="continuous", **QUICK)
+
+
+def test_kernel_equals_the_python_tick_over_whole_hops():
+    log = assert_same(BOOM, steps=150, knee_range=KNEE_RANGE_RETRACT, action_mode="binary", decimation=7)
+    lifts = log[-1][-1]["hop_lifts"]
+    assert len(lifts) >= 2 and min(lifts) > 0.05  # landings, with their lifts, went through the kernel
+    log = assert_same(INPLACE, steps=100, action_mode="levels", decimation=33)
+    assert any(entry[2] for entry in log if len(entry) == 5)  # the last hop settled: terminated
+
+
+@pytest.mark.parametrize("arc", [1.0, 1.75, 0.9])  # collision mid-hop; past the obstacle; over it, then onto it
+def test_kernel_equals_the_python_tick_at_the_obstacle(arc):
+    log = assert_same(BOOM, steps=40, arc=arc, knee_range=KNEE_RANGE_RETRACT, action_mode="binary", max_time=3.0)
+    steps = [entry for entry in log if len(entry) == 5]
+    assert any(info["collided"] or info["obstacle_cleared"] for *_, info in steps)
+
+
+def test_kernel_equals_the_python_tick_on_a_fall():
+    runs = []
+    for native in (False, True):
+        env = make(BOOM, native, **QUICK)
+        env.fall_hip_height = 0.5  # above the stance: the first tick after the jump is a fall
+        env.reset(seed=2)
+        runs.append(env.step(1))
+    assert runs[0][2] and repr(runs[0]) == repr(runs[1])
+
+
+def test_kernel_equals_the_python_tick_on_a_diverging_simulation():
+    results = []
+    for native in (False, True):
+        env = make(INPLACE, native, **QUICK)
+        env.reset(seed=0)
+        env.plant.model.opt.timestep = 0.5  # a physics step the integrator cannot take
+        for _ in range(20):
+            obs, reward, terminated, truncated, info = env.step(1)
+            if terminated:
+                break
+        results.append((obs.tobytes(), reward, terminated, info))
+    assert results[0][2] and results[0][3]["sim_error"]
+    assert results[0] == results[1]
+
+
+def test_a_controller_error_is_raised_as_by_the_python_tick():
+    messages = []
+    for native in (False, True):
+        env = make(INPLACE, native, **QUICK)
+        env.reset(seed=0)
+        env.step(1)
+        env._measured = dataclasses.replace(env._measured, theta_H=math.nan)
+        with pytest.raises(ValueError, match="not finite") as err:
+            env.step(1)
+        messages.append(str(err.value))
+    assert messages[0] == messages[1] and "theta_H=nan" in messages[0]
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(record_ticks=True), "record_ticks=True"),
+    (dict(sim2real=Sim2RealOptions(encoder_noise=1e-3)), "sensor noise"),
+    (dict(sim2real=Sim2RealOptions(command_latency=native_tick.MAX_LATENCY + 1)), "latency over"),
+])
+def test_native_tick_true_where_it_does_not_apply_is_an_error(kwargs, match):
+    with pytest.raises(ValueError, match=f"native_tick=True is not valid with .*{match}"):
+        gym.make(INPLACE, native_tick=True, **kwargs)
+    assert gym.make(INPLACE, **kwargs).unwrapped._native is None  # the default falls back quietly
+
+
+def test_a_copied_or_unpickled_env_ticks_its_own_data():
+    import copy
+    import pickle
+    env = make(INPLACE, True, **QUICK)
+    env.reset(seed=4)
+    env.step(1)
+    copies = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    steps = [env.step(0)] + [c.step(0) for c in copies]
+    assert all(c._native.env is c for c in copies)
+    assert repr(steps[0]) == repr(steps[1]) == repr(steps[2])  # each advanced once from the same state
+    assert env.tick_count == copies[0].tick_count == copies[1].tick_count
+
+
+def test_a_bad_native_tick_value_is_an_error():
+    with pytest.raises(ValueError, match="native_tick='yes' is not valid; valid: None"):
+        gym.make(INPLACE, native_tick="yes")
+
+
+def test_the_kernel_builds_from_source(tmp_path, monkeypatch):
+    monkeypatch.setenv("VLLSA_GYM_CACHE", str(tmp_path))
+    path = native_tick.build_library()
+    assert path.parent == tmp_path and path.exists()
+    stamp = path.stat().st_mtime_ns
+    assert native_tick.build_library() == path and path.stat().st_mtime_ns == stamp  # built once
+    import ctypes
+    assert hasattr(ctypes.CDLL(str(path)), "vllsa_leg_ticks")
+
+
+@pytest.mark.parametrize("compiler,match", [("false", "compiling leg_ticks.c failed"),
+                                            ("/nonexistent/cc", "C compiler '/nonexistent/cc' not found")])
+def test_a_build_failure_names_the_compiler(tmp_path, monkeypatch, compiler, match):
+    monkeypatch.setenv("VLLSA_GYM_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", compiler)
+    with pytest.raises(RuntimeError, match=match):
+        native_tick.build_library()
+    assert not list(tmp_path.glob("*.so"))
+
+
+def test_without_a_kernel_the_env_warns_once_and_ticks_in_python(monkeypatch):
+    def unavailable():
+        raise RuntimeError("no compiler here")
+
+    monkeypatch.setattr(native_tick, "load_kernel", unavailable)
+    monkeypatch.setattr(native_tick, "_warned", set())
+    with pytest.warns(RuntimeWarning, match="native tick is unavailable.*no compiler here"):
+        env = gym.make(INPLACE, **QUICK).unwrapped
+    assert env._native is None
+    env.reset(seed=0)
+    assert np.isfinite(env.step(1)[0]).all()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym.make(INPLACE, **QUICK)  # once per process
+    with pytest.raises(RuntimeError, match="no compiler here"):
+        gym.make(INPLACE, native_tick=True)
+
+
+def test_layout_header_defines_every_slot_the_source_uses():
+    import re
+    header = native_tick.layout_header()
+    defined = set(re.findall(r"#define (\w+) ", header))
+    used = set(re.findall(r"\b((?:CFG|ST|OUT|SENS|M|PHASE|STATUS|SIM_ERROR)_[A-Z0-9_]+)\b",
+                          native_tick.SOURCE.read_text()))
+    assert used and used <= defined, sorted(used - defined)
