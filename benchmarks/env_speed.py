@@ -11,7 +11,14 @@ Rows (ticks are 1 ms control ticks, ``substeps`` MuJoCo steps each):
   env ticking in Python (``native_tick=False``), the reference the kernel equals;
 * ``mujoco.rollout`` of the same model, N states, on every core: the vector
   env's physical limit;
-* the native vector env (``gymnasium.make_vec``, N envs), resets included;
+* ``mujoco.rollout`` replaying the env's own physics open loop (its recorded
+  states and per-tick controls), on one thread and on every core: the same two
+  limits for the states the env really visits (bare ``mj_step`` and the rollout
+  above start from the home keyframe with zero controls, a leg that sags onto
+  its knee stop on the floor);
+* the native vector env (``gymnasium.make_vec``, N envs), resets included: N
+  single envs' kernels in one threaded C call per step (``vllsa_gym.envs.vector_kernel``);
+  and the numpy batch vector env (``native_tick=False``, ``vllsa_gym.envs.vector_env``);
 * Gymnasium's ``AsyncVectorEnv`` of the single env with 2 worker processes;
 * the controller alone (VMC + phase machine), from ``benchmarks/controller_tick.py``.
 
@@ -41,6 +48,9 @@ import controller_tick  # noqa: E402  (the controller benchmark, benchmarks/cont
 _ASYNC_WORKERS = 2  # processes of the AsyncVectorEnv row
 _CONTROLLER_TICKS = 4000  # ticks of each controller timing run
 _ROLLOUT_TICKS = 200  # control ticks per rollout call (state buffers: N × ticks × substeps × nstate)
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
+_RECORDED_TICKS = 20_000  # ticks of the env's own physics recorded for the replay rows
 
 
 def _timed(run_once, seconds: float) -> float:
@@ -106,6 +116,58 @@ def rollout(model: mujoco.MjModel, n: int, substeps: int, seconds: float) -> flo
         return _timed(run, seconds)
 
 
+def record_trajectories(env_id: str, ticks: int, seed: int = 0):
+    """The single env's own physics: (states before each tick, the tick's controls) over ``ticks`` ticks
+    of binary-action episodes, and the tick indices where an episode (re)starts.
+
+    States are ``mjSTATE_FULLPHYSICS``; controls are the motor commands and the spring torque
+    (``mjSTATE_CTRL | mjSTATE_QFRC_APPLIED``), what ``LegPlant.tick`` hands MuJoCo each tick.
+    """
+    env = gym.make(env_id, native_tick=False).unwrapped
+    model, data, plant = env.plant.model, env.plant.data, env.plant
+    n_state, n_control = mujoco.mj_stateSize(model, _STATE), mujoco.mj_stateSize(model, _CONTROL)
+    states, controls, starts = np.empty((ticks, n_state)), np.empty((ticks, n_control)), [0]
+    plant_tick, count = plant.tick, [0]
+
+    def recording_tick(*args):
+        k = count[0]
+        if k < ticks:
+            mujoco.mj_getState(model, data, states[k], _STATE)
+        result = plant_tick(*args)
+        if k < ticks:
+            mujoco.mj_getState(model, data, controls[k], _CONTROL)
+            count[0] += 1
+        return result
+
+    plant.tick = recording_tick
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    while count[0] < ticks:
+        _, _, term, trunc, _ = env.step(int(rng.integers(2)))
+        if term or trunc:
+            env.reset()
+            starts.append(count[0])
+    return states, controls, np.array(starts + [ticks])
+
+
+def replay(model: mujoco.MjModel, recorded, n: int, nthread: int, substeps: int, seconds: float) -> float:
+    """Ticks/s of ``mujoco.rollout`` replaying recorded segments of the env's physics open loop: the states
+    and controls of its own episodes, ``_ROLLOUT_TICKS`` ticks a row, N rows, ``nthread`` threads."""
+    states, controls, starts = recorded
+    segments = [k for a, b in zip(starts[:-1], starts[1:]) for k in range(a, b - _ROLLOUT_TICKS, _ROLLOUT_TICKS)]
+    rows = [segments[i % len(segments)] for i in range(n)]
+    initial = states[rows]
+    control = np.repeat(np.stack([controls[k:k + _ROLLOUT_TICKS] for k in rows]), substeps, axis=1)
+    datas = [mujoco.MjData(model) for _ in range(nthread)]
+    out = np.empty((n, control.shape[1], states.shape[1]))
+    with mujoco.rollout.Rollout(nthread=nthread) as runner:
+        def run():
+            runner.rollout(model, datas, initial, control, control_spec=_CONTROL, state=out)
+            return n * _ROLLOUT_TICKS
+
+        return _timed(run, seconds)
+
+
 def vector_env(env_id: str, n: int, seconds: float, steps_per_call: int = 5, **kwargs) -> float:
     """Ticks/s (all N sub-environments) of a vector env, resets included.
 
@@ -148,8 +210,15 @@ def main(argv=None) -> None:
     rows["single env, Python tick (native_tick=False)"] = single_env(args.env, args.seconds, native_tick=False)
     rows[f"mujoco.rollout, N={args.n}, {os.cpu_count()} threads"] = rollout(model, args.n, substeps, args.seconds)
     rows[f"vector env (make_vec), N={args.n}"] = vector_env(args.env, args.n, args.seconds)
+    rows[f"vector env, numpy batch (native_tick=False), N={args.n}"] = vector_env(args.env, args.n, args.seconds,
+                                                                                 native_tick=False)
     rows[f"AsyncVectorEnv, {_ASYNC_WORKERS} workers"] = vector_env(
         args.env, _ASYNC_WORKERS, args.seconds, steps_per_call=50, vectorization_mode="async")
+    recorded = record_trajectories(args.env, _RECORDED_TICKS)
+    own_bare = "mujoco.rollout replaying the env's physics, N=1, 1 thread"
+    own_limit = f"mujoco.rollout replaying the env's physics, N={args.n}, {os.cpu_count()} threads"
+    rows[own_bare] = replay(model, recorded, 1, 1, substeps, args.seconds)
+    rows[own_limit] = replay(model, recorded, args.n, os.cpu_count() or 1, substeps, args.seconds)
     single, bare = rows["single env (gymnasium.make)"], rows["bare mj_step, 1 MjData"]
     limit = rows[f"mujoco.rollout, N={args.n}, {os.cpu_count()} threads"]
     vector = rows[f"vector env (make_vec), N={args.n}"]
@@ -167,7 +236,10 @@ def main(argv=None) -> None:
     print("| --- | ---: | --- |")
     for goal, value, target in (("single env / bare mj_step ≥ 0.7", single / bare, 0.7),
                                 ("vector env / rollout ≥ 0.6", vector / limit, 0.6),
-                                ("vector env / single env ≥ 2.5", vector / single, 2.5)):
+                                ("vector env / single env ≥ 2.5", vector / single, 2.5),
+                                ("single env / replay of its physics, 1 thread ≥ 0.7", single / rows[own_bare], 0.7),
+                                ("vector env / replay of its physics, all threads ≥ 0.6", vector / rows[own_limit],
+                                 0.6)):
         print(f"| {goal} | {value:.2f} | {'yes' if value >= target else 'no'} |")
 
 

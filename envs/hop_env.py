@@ -68,7 +68,7 @@ as in-place.
 | ``params`` | ``RobotParams()`` | the robot's calibrated parameters |
 | ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad]; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
 | ``record_ticks`` | False | keep a per-tick trace, :meth:`LegHopEnv.rollout` |
-| ``native_tick`` | None | run the ticks in the C kernel of :mod:`vllsa_gym.envs.native_tick` (bit-identical to the Python tick, ~3.7× faster). None: the kernel where it applies (not with ``record_ticks`` or sensor noise), else the Python tick (a warning once if the kernel cannot be built); True: the kernel or an error; False: the Python tick |
+| ``native_tick`` | None | run the ticks in the C kernel of :mod:`vllsa_gym.envs.native_tick` (bit-identical to the Python tick, ~3.7× faster). None: the kernel where it applies (not with ``record_ticks``), else the Python tick (a warning once if the kernel cannot be built); True: the kernel or an error; False: the Python tick |
 | ``render_mode`` | None | ``"rgb_array"`` (headless: MUJOCO_GL=egl or osmesa) |
 | ``width``, ``height`` | 640, 480 | image size of ``rgb_array`` |
 
@@ -91,7 +91,7 @@ from vllsa_gym.actions import DEFAULT_N_LEVELS, DEFAULT_VMC_RESIDUAL, Targets
 from vllsa_gym.actuator import stiffness_unchecked
 from vllsa_gym.envs.action_modes import ActionAdapter
 from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, check_range
-from vllsa_gym.envs.native_tick import kernel_or_none
+from vllsa_gym.envs.native_tick import N_PENDING, kernel_or_none
 from vllsa_gym.envs.plant import LegPlant
 from vllsa_gym.envs.sim2real import DelayLine, ModelRandomizer, Sim2RealOptions, sample_params
 from vllsa_gym.envs.trace import TickTrace
@@ -177,7 +177,14 @@ class LegHopEnv(gym.Env):
 
     # -- gymnasium API ----------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        self._reset_pose(seed, options)
+        self._run_ticks(self.settle_ticks, None)
+        self._reset_jump()
+        return self._obs(), self._info()
+
+    def _reset_pose(self, seed: int | None, options: dict | None) -> None:
+        """The reset up to the settling: generator, parameters, pose, plant, controller, bookkeeping."""
+        gym.Env.reset(self, seed=seed)
         rng = self.np_random
         params = self.params
         if self.sim2real.randomize:
@@ -207,11 +214,12 @@ class LegHopEnv(gym.Env):
             self.trace.clear()
         if self._native is not None:
             self._native.configure()
-        self._run_ticks(self.settle_ticks, None)
+
+    def _reset_jump(self) -> None:
+        """The reset after the settling: the jump command, the episode's event log and energy from here."""
         self.controller.command_jump()
         self._events.clear()
         self._energy_mark = sum(self.plant.energy)
-        return self._obs(), self._info()
 
     def initial_slider(self, options: dict | None) -> float:
         """Slider position at reset [m]: ``options={"stiffness": "high"}`` (default) or ``"low"``."""
@@ -269,11 +277,11 @@ class LegHopEnv(gym.Env):
         (returns (terminated, truncated)); ``terms=None``: all n ticks, as reset's settling.
 
         The C kernel (:mod:`vllsa_gym.envs.native_tick`) runs them where it applies; it leaves to
-        :meth:`_tick` a tick with phase events still queued from outside the ticks (reset,
-        the jump command) and a tick whose controller raises.
+        :meth:`_tick` a tick with more phase events queued from outside the ticks than it holds
+        (reset and the jump command queue one each) and a tick whose controller raises.
         """
         while n > 0:
-            if self._native is not None and not self.controller.machine.events:
+            if self._native is not None and len(self.controller.machine.events) <= N_PENDING:
                 done, status = self._native.run(n, terms)
                 n -= done
                 if status in ("TERMINATED", "TRUNCATED"):
@@ -414,11 +422,13 @@ class BoomHopEnv(LegHopEnv):
             self._cleared = True
             terms["clearance"] += self.weights["clearance"]
 
-    def reset(self, *, seed=None, options=None):
+    def _reset_pose(self, seed, options) -> None:
         self._arc_last = 0.0
-        obs, info = super().reset(seed=seed, options=options)
+        super()._reset_pose(seed, options)
+
+    def _reset_jump(self) -> None:
+        super()._reset_jump()
         self._arc_last = self._arc()
-        return obs, info
 
     def _ended(self) -> bool:
         return super()._ended() or self._collided or self.plant.hip_height() < self.fall_hip_height

@@ -42,9 +42,11 @@ from vllsa_gym.phases import _PHASES, Phase
 
 SOURCE = Path(__file__).resolve().parent / "native" / "leg_ticks.c"
 """The kernel's C source."""
+N_PENDING = 2
+"""Most phase events queued between ticks (a reset's and the jump command's, with no settling between)."""
 MAX_LATENCY = 64
 """Longest command or feedback latency [ticks] the kernel's delay buffers hold."""
-COMPILE_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-std=c99")
+COMPILE_FLAGS = ("-O2", "-fPIC", "-shared", "-pthread", "-ffp-contract=off", "-fno-fast-math", "-std=gnu99")
 """Compiler flags: no FMA contraction and no fast-math, so that C rounds as Python does."""
 
 _SENSORS = ("theta_H", "theta_K", "dtheta_H", "dtheta_K", "slider_x", "current_hip", "current_knee")
@@ -54,6 +56,7 @@ _N_PHASES = len(Phase)
 _CFG = (  # constants of an episode: (name, size)
     ("CONTROL_DT", 1), ("SUBSTEPS", 1), ("HIP_QPOS", 1), ("KNEE_QPOS", 1), ("HIP_QVEL", 1), ("KNEE_QVEL", 1),
     ("HIP_ACTUATOR", 1), ("KNEE_ACTUATOR", 1), ("FOOT_SITE", 1), ("HIP_SITE", 1), ("FOOT_RADIUS", 1),
+    ("FOOT_GEOM", 1), ("FLOOR_GEOM", 1),
     # the plant: its (possibly randomised) spring, slider and motors; θ0, i, q_max as LegPlant caches them
     ("P_THETA0", 1), ("P_I", 1), ("P_Q_MAX", 1), ("P_GAIN", 3), ("P_CONNECTED", 1),
     ("S_X_MIN", 1), ("S_X_MAX", 1), ("S_TOLERANCE", 1), ("S_FORCE_RAMP", 1), ("S_F_STALL", 1), ("S_F_C0", 1),
@@ -81,14 +84,23 @@ _ENV = ("TICK_COUNT", "DECIDED", "SLIDER_TARGET", "DD", "DH_EXTEND", "DH_RETRACT
         "HOP_PEAK", "ARC_LAST", "COLLIDED", "CLEARED")
 _ST = (  # the state carried from call to call: (name, size)
     *((name, 1) for name in _MACHINE + _SLIDER + _PLANT + _ENV),
+    ("PENDING", N_PENDING),  # phases of the events queued from outside the ticks, -1 for none
     ("SENSORS", len(_SENSORS)), ("MEASURED", len(_SENSORS)),
     ("CMD_START", 1), ("CMD_COUNT", 1), ("CMD_BUFFER", 2 * (MAX_LATENCY + 1)),
     ("FB_START", 1), ("FB_COUNT", 1), ("FB_BUFFER", len(_SENSORS) * (MAX_LATENCY + 1)),
 )
 EVENT_WIDTH = 3  # an event row: env tick count, entered phase, the hop's lift [m] (LANDING) or 0
-_OUT = (("STATUS", 1), ("N_EVENTS", 1), ("NEW_PHASE", 1), ("LANDED", 1), ("LIFT", 1), ("PROGRESS", 1),
-        ("CLEARANCE", 1), ("COLLISION", 1), ("EVENTS", 0))  # EVENTS: EVENT_WIDTH per tick of the call
+_OUT = (("STATUS", 1), ("DONE", 1), ("N_EVENTS", 1), ("NEW_PHASE", 1), ("LANDED", 1), ("LIFT", 1),
+        ("PROGRESS", 1), ("CLEARANCE", 1), ("COLLISION", 1), ("HIP_HEIGHT", 1), ("FOOT_HEIGHT", 1), ("CONTACT", 1),
+        ("ARC", 1), ("EVENTS", 0))  # EVENTS: EVENT_WIDTH per event, at most one per tick and one queued
+_NOISE_SCALES = ("encoder_noise", "encoder_noise", "rate_noise", "rate_noise", "current_noise", "current_noise")
+# the standard deviation of each noise sample of a tick, in LegHopEnv._measure's order of draws
+# (θ_H, θ_K, θ̇_H, θ̇_K, hip current, knee current)
 _STATUS = ("OK", "TERMINATED", "TRUNCATED", "CONTROLLER_INPUT", "CONTROLLER_OUTPUT")
+MODES = ("SETTLE", "STEP", "RESET")
+"""The kernel's modes (``leg_ticks.c``): reset's settling, a step, the rest of a reset (settle and jump)."""
+MAX_THREADS = 64
+"""Most threads one batch call uses."""
 _SIM_ERRORS = ("", "non-finite state", *(f"unstable simulation ({what})" for _, what in INSTABILITY_WARNINGS))
 
 
@@ -115,7 +127,10 @@ def layout_header() -> str:
     lines += [f"#define M_{name} {k}" for k, name in enumerate(_MOTOR)]
     lines += [f"#define PHASE_{p.name} {int(p)}" for p in Phase]
     lines += [f"#define STATUS_{name} {k}" for k, name in enumerate(_STATUS)]
-    lines += ["#define SIM_ERROR_NON_FINITE 1", "#define SIM_ERROR_UNSTABLE 2", f"#define EVENT_WIDTH {EVENT_WIDTH}"]
+    lines += ["#define SIM_ERROR_NON_FINITE 1", "#define SIM_ERROR_UNSTABLE 2", f"#define EVENT_WIDTH {EVENT_WIDTH}",
+              f"#define N_NOISE {len(_NOISE_SCALES)}", f"#define MAX_THREADS {MAX_THREADS}",
+              f"#define N_PENDING {N_PENDING}"]
+    lines += [f"#define MODE_{name} {k}" for k, name in enumerate(MODES)]
     return "\n".join(lines) + "\n"
 
 
@@ -165,22 +180,21 @@ def build_library() -> Path:
 
 @lru_cache(maxsize=1)
 def load_kernel():
-    """The kernel's C function (built on first use); raises RuntimeError when it cannot be built."""
+    """The kernel's library (built on first use): ``vllsa_leg_ticks`` for one leg, ``vllsa_leg_ticks_batch``
+    for many; raises RuntimeError when it cannot be built."""
     lib = ctypes.CDLL(str(build_library()))
-    fn = lib.vllsa_leg_ticks
-    fn.restype = ctypes.c_int
-    fn.argtypes = [ctypes.c_void_p] * 5 + [ctypes.c_int, ctypes.c_int]
-    return fn
+    lib.vllsa_leg_ticks.restype = ctypes.c_int
+    lib.vllsa_leg_ticks.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_int, ctypes.c_int]
+    lib.vllsa_leg_ticks_batch.restype = ctypes.c_int
+    lib.vllsa_leg_ticks_batch.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_int] * 4
+    return lib
 
 
-def unsupported_reason(env) -> str:
-    """Why ``env`` must tick in Python ("" when the kernel applies)."""
-    o = env.sim2real
-    if env.record_ticks:
+def unsupported_reason(record_ticks: bool, sim2real) -> str:
+    """Why an env with these options must tick in Python ("" when the kernel applies)."""
+    if record_ticks:
         return "record_ticks=True (the per-tick trace is recorded in Python)"
-    if o.encoder_noise or o.rate_noise or o.current_noise:
-        return "sensor noise is on (drawn from the env's generator tick by tick)"
-    if max(o.command_latency, o.feedback_latency) > MAX_LATENCY:
+    if max(sim2real.command_latency, sim2real.feedback_latency) > MAX_LATENCY:
         return f"a latency over {MAX_LATENCY} ticks"
     return ""
 
@@ -188,27 +202,33 @@ def unsupported_reason(env) -> str:
 _warned: set[str] = set()
 
 
-def kernel_or_none(env, required: bool | None):
-    """The ticker for ``env``: required=None uses it where it applies and can be built (else warns once
-    and returns None), True raises ValueError/RuntimeError instead, False returns None."""
-    if required is False:
-        return None
-    reason = unsupported_reason(env)
-    if reason:
-        if required:
-            raise ValueError(f"native_tick=True is not valid with {reason}; valid: native_tick=None or False")
-        return None
+def kernel_available(required: bool | None) -> bool:
+    """Whether the kernel can be built (and is, once); a failure raises RuntimeError when ``required``,
+    else warns once per message and gives False."""
     try:
         load_kernel()
+        return True
     except RuntimeError as err:
         if required:
             raise
         if str(err) not in _warned:
             _warned.add(str(err))
             warnings.warn(f"the native tick is unavailable, the env ticks in Python (about 4x slower): {err}",
-                          RuntimeWarning, stacklevel=3)
+                          RuntimeWarning, stacklevel=4)
+        return False
+
+
+def kernel_or_none(env, required: bool | None):
+    """The ticker for ``env``: required=None uses it where it applies and can be built (else returns None,
+    with a warning when it cannot be built), True raises ValueError/RuntimeError instead, False returns None."""
+    if required is False:
         return None
-    return NativeTicker(env)
+    reason = unsupported_reason(env.record_ticks, env.sim2real)
+    if reason:
+        if required:
+            raise ValueError(f"native_tick=True is not valid with {reason}; valid: native_tick=None or False")
+        return None
+    return NativeTicker(env) if kernel_available(required) else None
 
 
 class NativeTicker:
@@ -220,11 +240,14 @@ class NativeTicker:
     own MuJoCo data.
     """
 
-    def __init__(self, env):
+    def __init__(self, env, cfg: np.ndarray | None = None, st: np.ndarray | None = None):
         self.env = env
-        self.cfg = np.zeros(CFG["SIZE"])
-        self.st = np.zeros(ST["SIZE"])
+        self.cfg = np.zeros(CFG["SIZE"]) if cfg is None else cfg  # a row of a batch's arrays, or its own
+        self.st = np.zeros(ST["SIZE"]) if st is None else st
         self.out = np.zeros(OUT["SIZE"])
+        o = env.sim2real
+        self._noise_scales = (np.array([getattr(o, name) for name in _NOISE_SCALES])
+                              if o.encoder_noise or o.rate_noise or o.current_noise else None)
 
     # -- packing -------------------------------------------------------------
     def configure(self) -> None:
@@ -242,6 +265,8 @@ class NativeTicker:
                      "hip_site"):
             put(name.upper(), getattr(idx, name))
         put("FOOT_RADIUS", plant.foot_radius)
+        put("FOOT_GEOM", idx.foot_geom)
+        put("FLOOR_GEOM", idx.floor_geom)
         put("P_THETA0", plant._theta0)
         put("P_I", plant._i)
         put("P_Q_MAX", plant._q_max)
@@ -315,6 +340,8 @@ class NativeTicker:
         }
         for name, value in values.items():
             st[ST[name]] = value
+        queued = [int(event.phase) for event in m.events]  # LegHopEnv._run_ticks: at most N_PENDING
+        st[ST["PENDING"]:ST["PENDING"] + N_PENDING] = queued + [-1] * (N_PENDING - len(queued))
         for prefix, meter in (("SL", slider.meter), ("HIP", plant.hip_meter), ("KNEE", plant.knee_meter)):
             _pack_meter(st, prefix, meter)
         st[ST["SENSORS"]:ST["SENSORS"] + len(_SENSORS)] = _sensor_values(env._sensors)
@@ -344,7 +371,7 @@ class NativeTicker:
         plant.tau_motor = (st[ST["TAU_MOTOR_HIP"]], st[ST["TAU_MOTOR_KNEE"]])
         plant.tau_vllsa = st[ST["TAU_VLLSA"]]
         plant.power = (st[ST["POWER_HIP"]], st[ST["POWER_KNEE"]], slider.power)
-        plant.sim_error = _SIM_ERRORS[int(st[ST["SIM_ERROR"]])]
+        plant.sim_error = sim_error_text(st[ST["SIM_ERROR"]])
         env.tick_count = int(st[ST["TICK_COUNT"]])
         env._decided = bool(st[ST["DECIDED"]])
         ctl.target_offset = (st[ST["OFF_D"]], st[ST["OFF_H"]])
@@ -357,6 +384,8 @@ class NativeTicker:
         env._command_delay._buffer = [tuple(row) for row in _unpack_delay(st, "CMD", 2)]
         feedback = _unpack_delay(st, "FB", len(_SENSORS))
         env._feedback_delay._buffer = [Sensors(*row) for row in feedback]
+        if st[ST["PENDING"]] < 0:
+            m.events.clear()  # the queued events went out with the first tick
 
     # -- running -------------------------------------------------------------
     def run(self, n: int, terms: dict | None) -> tuple[int, str]:
@@ -367,7 +396,7 @@ class NativeTicker:
         ``"CONTROLLER_INPUT"`` / ``"CONTROLLER_OUTPUT"`` when the next tick's controller would raise
         (that tick is left to the Python path, which raises its error).
         """
-        size = OUT["SIZE"] + EVENT_WIDTH * n
+        size = out_size(n)
         if self.out.size < size:
             self.out = np.zeros(size)
         out = self.out
@@ -375,11 +404,19 @@ class NativeTicker:
             for name in ("lift", "progress", "clearance", "collision"):
                 out[OUT[name.upper()]] = terms.get(name, 0.0)
         self._pack()
-        plant = self.env.plant
-        done = load_kernel()(plant.model._address, plant.data._address, self.cfg.ctypes.data, self.st.ctypes.data,
-                             out.ctypes.data, n, terms is not None)
+        env, plant, noise = self.env, self.env.plant, None
+        if self._noise_scales is not None:
+            # the generator is rewound below to the ticks that ran, so it ends where the Python tick leaves it
+            before = env.np_random.bit_generator.state
+            noise = noise_draws(env, n)
+        mode = MODES.index("SETTLE" if terms is None else "STEP")
+        done = load_kernel().vllsa_leg_ticks(plant.model._address, plant.data._address, self.cfg.ctypes.data,
+                                             self.st.ctypes.data, out.ctypes.data,
+                                             None if noise is None else noise.ctypes.data, n, mode)
+        if noise is not None and done < n:
+            env.np_random.bit_generator.state = before
+            noise_draws(env, done)
         self._unpack()
-        env = self.env
         rows = out[OUT["EVENTS"]:OUT["EVENTS"] + EVENT_WIDTH * int(out[OUT["N_EVENTS"]])].reshape(-1, EVENT_WIDTH)
         for tick, phase, lift in rows.tolist():
             phase = _PHASES[int(phase)]
@@ -390,7 +427,29 @@ class NativeTicker:
             for name in terms:
                 if name.upper() in OUT:
                     terms[name] = float(out[OUT[name.upper()]])
-        return done, _STATUS[int(out[OUT["STATUS"]])]
+        return done, status_name(out[OUT["STATUS"]])
+
+
+def noise_draws(env, n: int) -> np.ndarray:
+    """The sensor noise of ``n`` ticks of ``env`` (its ticker has noise scales), (n, N_NOISE): the draws of
+    ``LegHopEnv._measure``, in its order, from the env's generator."""
+    scales = env._native._noise_scales
+    return env.np_random.normal(0, scales, size=(n, len(scales)))
+
+
+def status_name(code: float) -> str:
+    """The name of a kernel status code (``"OK"``, ``"TERMINATED"``, ...)."""
+    return _STATUS[int(code)]
+
+
+def sim_error_text(code: float) -> str:
+    """``LegPlant.sim_error``'s text of a kernel sim-error code ("" for none)."""
+    return _SIM_ERRORS[int(code)]
+
+
+def out_size(n: int) -> int:
+    """Length of an ``out`` row for a call of up to ``n`` ticks."""
+    return OUT["SIZE"] + EVENT_WIDTH * (n + 1)
 
 
 def _sensor_values(s: Sensors) -> tuple[float, ...]:
@@ -424,4 +483,5 @@ def _unpack_delay(st: list, prefix: str, width: int) -> list:
     return [st[at + width * ((start + k) % cap):at + width * ((start + k) % cap) + width] for k in range(count)]
 
 
-__all__ = ["NativeTicker", "build_library", "kernel_or_none", "layout_header", "load_kernel", "unsupported_reason"]
+__all__ = ["NativeTicker", "build_library", "kernel_available", "kernel_or_none", "layout_header", "load_kernel", "noise_draws",
+           "out_size", "sim_error_text", "status_name", "unsupported_reason"]

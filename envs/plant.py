@@ -96,10 +96,23 @@ class LegPlant:
         self.tau_vllsa = 0.0
         self.power = (0.0, 0.0, 0.0)
         self.sim_error = ""
-        # live views of MjData's arrays, taken once (each attribute access builds a new view)
+        self._unstable = [(int(w), what) for w, what in INSTABILITY_WARNINGS]
+        self._bind_views()
+
+    _VIEWS = ("_qpos", "_qvel", "_warnings")
+
+    def _bind_views(self) -> None:
+        """Live views of MjData's arrays, taken once (each attribute access builds a new view)."""
         self._qpos, self._qvel = self.data.qpos, self.data.qvel
         self._warnings = self.data.warning.number
-        self._unstable = [(int(w), what) for w, what in INSTABILITY_WARNINGS]
+
+    def __getstate__(self) -> dict:
+        # a copy or pickle keeps the data, not views of this plant's data
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     # -- state ------------------------------------------------------------
     def reset(self, slider_x: float, theta_H: float | None = None, theta_K: float | None = None) -> Sensors:

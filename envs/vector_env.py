@@ -1,8 +1,11 @@
-"""Native Gymnasium vector environments of the VLLSA-leg on :class:`mujoco.batch.Batch`.
+"""Native Gymnasium vector environments of the VLLSA-leg on :class:`mujoco.batch.Batch` (numpy engine).
 
 ``gymnasium.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=N, **kwargs)`` (and
-``BoomHop-v0``) builds N legs that step together: the physics of all N on the
-batch's thread pool, and the controller (VMC and phase machine, their numpy batch
+``BoomHop-v0``) gives this env with ``native_tick=False``, or where the C tick
+kernel cannot be built; otherwise it gives the kernel's vector env
+(:mod:`vllsa_gym.envs.vector_kernel`, faster, and with the sim-to-real
+options), which shares this module's API, info layout and autoreset.  Here N
+legs step together: the physics of all N on the batch's thread pool, and the controller (VMC and phase machine, their numpy batch
 paths), the actuator and spring torque, the slider drive and the motor model as
 numpy arithmetic over the batch (:class:`~vllsa_gym.envs.batch_plant.BatchLegPlant`).
 Each sub-environment behaves exactly as one :class:`~vllsa_gym.envs.hop_env.LegHopEnv`
@@ -48,7 +51,7 @@ Those of the single env (``action_mode``, ``n_levels``, ``vmc_residual``,
 ``collision_penalty``, ``params``; validated by the single env, same messages),
 plus ``num_envs`` (N ≥ 1) and ``nthread`` (threads of the batch, 0: all CPUs).
 Not supported (NotImplementedError): non-default ``sim2real`` (latency, noise,
-randomisation), ``record_ticks=True``, a ``render_mode``, ``max_episode_steps``
+randomisation: the kernel's vector env has them), ``record_ticks=True``, a ``render_mode``, ``max_episode_steps``
 (use ``max_time``), and ``settle_time=0``.
 """
 
@@ -211,11 +214,7 @@ class LegHopVectorEnv(VectorEnv):
     single_env_class: type[LegHopEnv] = InPlaceHopEnv
 
     def __init__(self, num_envs: int = 1, nthread: int = 0, **kwargs):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r} is not valid; valid: an integer >= 1")
-        if isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer)) or nthread < 0:
-            raise ValueError(f"nthread={nthread!r} is not valid; valid: an integer >= 0 (0: all CPUs)")
-        _reject_unsupported(kwargs)
+        check_vector_args(num_envs, nthread, kwargs, sim2real=False)
         # the single env validates the options and holds the shared parts (controller, action adapter, spaces)
         self.reference = ref = self.single_env_class(**kwargs)
         if ref.settle_ticks < 1:
@@ -258,25 +257,10 @@ class LegHopVectorEnv(VectorEnv):
         generator).  ``options["stiffness"]``: ``"high"`` (default) or ``"low"``,
         as the single env.
         """
-        n = self.num_envs
-        if seed is None or isinstance(seed, (int, np.integer)):
-            seeds = [None if seed is None else int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed has {len(seeds)} entries; valid: a list of num_envs={n} seeds")
+        seeds, mask, options = reset_request(self, seed, options, self._started)
         super().reset(seed=seeds[0])
-        options = dict(options or {})
-        mask = options.pop("reset_mask", None)
-        if mask is not None:
-            mask = np.asarray(mask)
-            if mask.dtype != np.bool_ or mask.shape != (n,) or not mask.any():
-                raise ValueError(f"options['reset_mask'] of dtype {mask.dtype} and shape {mask.shape} is not valid; "
-                                 f"valid: a bool array of shape ({n},) with at least one True")
-            if not self._started:
-                raise ValueError("options['reset_mask'] needs a full reset() first")
-        slider_x = self.reference.initial_slider(options)  # validates options["stiffness"]
-        rows = self._rows if mask is None else np.flatnonzero(mask)
+        slider_x = self.reference.initial_slider(options)
+        rows = self._rows if mask is None else mask
         for r in rows:
             if seeds[r] is not None:
                 self._rngs[r] = seeding.np_random(seeds[r])[0]
@@ -523,13 +507,18 @@ class BoomHopVectorEnv(LegHopVectorEnv):
         info["collided"] = self._collided.copy()
 
 
-def _reject_unsupported(kwargs: dict) -> None:
-    """Raise NotImplementedError for the single env's options the vector env does not implement."""
-    sim2real = kwargs.get("sim2real")
-    if sim2real is not None and sim2real != Sim2RealOptions():
-        raise NotImplementedError(f"sim2real={sim2real!r} is not supported by the vector env yet; valid: None or "
-                                  "Sim2RealOptions() (use gymnasium.make_vec(..., vectorization_mode='async') "
-                                  "for latency, noise and randomisation)")
+def check_vector_args(num_envs, nthread, kwargs: dict, sim2real: bool) -> None:
+    """Validate a vector env's own arguments; raise NotImplementedError for the single env's options no
+    vector env implements (and for non-default ``sim2real`` unless the env supports it)."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs={num_envs!r} is not valid; valid: an integer >= 1")
+    if isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer)) or nthread < 0:
+        raise ValueError(f"nthread={nthread!r} is not valid; valid: an integer >= 0 (0: all CPUs)")
+    options = kwargs.get("sim2real")
+    if not sim2real and options is not None and options != Sim2RealOptions():
+        raise NotImplementedError(f"sim2real={options!r} is not supported by the numpy batch vector env; valid: "
+                                  "None or Sim2RealOptions() (the kernel vector env, native_tick=None or True, "
+                                  "supports every option)")
     if kwargs.get("record_ticks"):
         raise NotImplementedError("record_ticks=True is not supported by the vector env; valid: False "
                                   "(record with the single env)")
@@ -539,6 +528,29 @@ def _reject_unsupported(kwargs: dict) -> None:
     if kwargs.pop("max_episode_steps", None) is not None:
         raise NotImplementedError("max_episode_steps is not supported by the vector env; valid: None "
                                   "(the episode length is max_time [s])")
+
+
+def reset_request(venv, seed, options: dict | None, started: bool):
+    """A vector reset's arguments, checked: (seed per sub-environment, rows to reset (None: all), options
+    without ``reset_mask``); ``options["stiffness"]`` is validated by the single env."""
+    n = venv.num_envs
+    if seed is None or isinstance(seed, (int, np.integer)):
+        seeds = [None if seed is None else int(seed) + i for i in range(n)]
+    else:
+        seeds = list(seed)
+        if len(seeds) != n:
+            raise ValueError(f"seed has {len(seeds)} entries; valid: a list of num_envs={n} seeds")
+    options = dict(options or {})
+    mask = options.pop("reset_mask", None)
+    if mask is not None:
+        mask = np.asarray(mask)
+        if mask.dtype != np.bool_ or mask.shape != (n,) or not mask.any():
+            raise ValueError(f"options['reset_mask'] of dtype {mask.dtype} and shape {mask.shape} is not valid; "
+                             f"valid: a bool array of shape ({n},) with at least one True")
+        if not started:
+            raise ValueError("options['reset_mask'] needs a full reset() first")
+    venv.reference.initial_slider(options)  # validates options["stiffness"]
+    return seeds, None if mask is None else np.flatnonzero(mask), options
 
 
 __all__ = ["LegHopVectorEnv", "InPlaceHopVectorEnv", "BoomHopVectorEnv"]

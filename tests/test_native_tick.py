@@ -62,7 +62,7 @@ def internal_state(env):
             plant.sim_error, env.tick_count, env._decided, env.controller.target_offset, env._hop_peak_foot,
             list(env._hop_lifts), list(env._events), env._sensors, env._measured,
             list(env._command_delay._buffer), list(env._feedback_delay._buffer),
-            plant.data.qpos.tobytes(), plant.data.qvel.tobytes())
+            plant.data.qpos.tobytes(), plant.data.qvel.tobytes(), env.np_random.bit_generator.state)
 
 
 def assert_same(env_id, steps=90, seed=5, arc=None, **kwargs):
@@ -86,9 +86,22 @@ def test_kernel_equals_the_python_tick(env_id, action_mode):
 
 
 @pytest.mark.parametrize("env_id", [INPLACE, BOOM])
-def test_kernel_equals_the_python_tick_with_latency_and_randomisation(env_id):
-    sim2real = Sim2RealOptions(command_latency=2, feedback_latency=3, randomize=True)
+def test_kernel_equals_the_python_tick_with_every_sim2real_option(env_id):
+    sim2real = Sim2RealOptions(command_latency=2, feedback_latency=3, encoder_noise=2e-3, rate_noise=0.05,
+                               current_noise=0.1, randomize=True)
     assert_same(env_id, sim2real=sim2real, action_mode="continuous", **QUICK)
+
+
+def test_kernel_draws_the_noise_the_python_tick_draws():
+    # one noise source on (the others still draw, with scale 0), a step that ends early (the rewind),
+    # and the generator's state afterwards
+    sim2real = Sim2RealOptions(rate_noise=0.05)
+    generators = []
+    for native in (False, True):
+        env = make(INPLACE, native, sim2real=sim2real, decimation=37, max_time=0.5, settle_time=0.05)
+        episode_log(env, 1, 40)
+        generators.append(env.np_random.bit_generator.state)
+    assert generators[0] == generators[1]
 
 
 def test_kernel_equals_the_python_tick_over_whole_hops():
@@ -97,6 +110,12 @@ def test_kernel_equals_the_python_tick_over_whole_hops():
     assert len(lifts) >= 2 and min(lifts) > 0.05  # landings, with their lifts, went through the kernel
     log = assert_same(INPLACE, steps=100, action_mode="levels", decimation=33)
     assert any(entry[2] for entry in log if len(entry) == 5)  # the last hop settled: terminated
+
+
+def test_kernel_equals_the_python_tick_without_settling():
+    # reset and jump command queue two events before the first tick
+    log = assert_same(INPLACE, steps=30, settle_time=0.0, max_time=0.3, decimation=9)
+    assert log[1][-1]["events"][:2] == [(1, "INITIAL"), (1, "EXTENSION")]
 
 
 @pytest.mark.parametrize("arc", [1.0, 1.75, 0.9])  # collision mid-hop; past the obstacle; over it, then onto it
@@ -146,7 +165,6 @@ def test_a_controller_error_is_raised_as_by_the_python_tick():
 
 @pytest.mark.parametrize("kwargs,match", [
     (dict(record_ticks=True), "record_ticks=True"),
-    (dict(sim2real=Sim2RealOptions(encoder_noise=1e-3)), "sensor noise"),
     (dict(sim2real=Sim2RealOptions(command_latency=native_tick.MAX_LATENCY + 1)), "latency over"),
 ])
 def test_native_tick_true_where_it_does_not_apply_is_an_error(kwargs, match):
@@ -155,17 +173,21 @@ def test_native_tick_true_where_it_does_not_apply_is_an_error(kwargs, match):
     assert gym.make(INPLACE, **kwargs).unwrapped._native is None  # the default falls back quietly
 
 
-def test_a_copied_or_unpickled_env_ticks_its_own_data():
+@pytest.mark.parametrize("native", [True, False])
+def test_a_copied_or_unpickled_env_ticks_its_own_data(native):
     import copy
     import pickle
-    env = make(INPLACE, True, **QUICK)
+    env = make(INPLACE, native, **QUICK)
     env.reset(seed=4)
     env.step(1)
     copies = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
     steps = [env.step(0)] + [c.step(0) for c in copies]
-    assert all(c._native.env is c for c in copies)
     assert repr(steps[0]) == repr(steps[1]) == repr(steps[2])  # each advanced once from the same state
+    resets = [e.reset(seed=9) for e in (env, *copies)]  # and each resets its own MuJoCo data
+    assert repr(resets[0]) == repr(resets[1]) == repr(resets[2])
     assert env.tick_count == copies[0].tick_count == copies[1].tick_count
+    if native:
+        assert all(c._native.env is c for c in copies)
 
 
 def test_a_bad_native_tick_value_is_an_error():

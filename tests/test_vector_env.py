@@ -1,4 +1,7 @@
-"""Tests of the native vector envs (vllsa_gym.envs.vector_env): make_vec, spaces, vector == singles, autoreset."""
+"""Tests of the native vector envs: make_vec, spaces, vector == singles, autoreset.
+
+Every test runs on both engines: the C kernel's (vllsa_gym.envs.vector_kernel, the default) and the numpy
+batch's (vllsa_gym.envs.vector_env, ``native_tick=False``)."""
 
 from __future__ import annotations
 
@@ -12,6 +15,7 @@ from vllsa_gym.envs import LEG_ENV_IDS as ENV_IDS
 from vllsa_gym.envs.models import KNEE_RANGE_RETRACT
 from vllsa_gym.envs.sim2real import Sim2RealOptions
 from vllsa_gym.envs.vector_env import BoomHopVectorEnv, InPlaceHopVectorEnv
+from vllsa_gym.envs.vector_kernel import KernelBoomHopVectorEnv, KernelInPlaceHopVectorEnv
 
 N = 4
 SEED = 7
@@ -21,6 +25,14 @@ SEED = 7
 RTOL = 1e-12
 # short episodes: in-place 1 hop, boom cut by max_time; fine decimation exercises ends within a step
 FAST = dict(settle_time=0.05, decimation=10)
+ENGINES = {"kernel": {}, "numpy": dict(native_tick=False)}  # make_vec kwargs of each engine
+CLASSES = {"kernel": (KernelInPlaceHopVectorEnv, KernelBoomHopVectorEnv), "numpy": (InPlaceHopVectorEnv, BoomHopVectorEnv)}
+
+
+@pytest.fixture(params=sorted(ENGINES))
+def engine(request):
+    """The make_vec kwargs of one engine."""
+    return request.param, ENGINES[request.param]
 
 
 def _actions(rng, space, n):
@@ -42,9 +54,9 @@ def _compare_info(single: dict, vector: dict, i: int) -> None:
             np.testing.assert_allclose(got, value, rtol=RTOL, atol=1e-15, err_msg=key)
 
 
-def _run_against_singles(env_id: str, steps: int, **kwargs) -> int:
+def _run_against_singles(env_id: str, steps: int, engine: dict, **kwargs) -> int:
     """Step N singles (seeds SEED+i, next-step autoreset by hand) and the vector env; return episodes ended."""
-    venv = gym.make_vec(env_id, num_envs=N, **kwargs)
+    venv = gym.make_vec(env_id, num_envs=N, **engine, **kwargs)
     singles = [gym.make(env_id, **kwargs).unwrapped for _ in range(N)]
     v_obs, v_info = venv.reset(seed=SEED)
     for i, env in enumerate(singles):
@@ -74,10 +86,11 @@ def _run_against_singles(env_id: str, steps: int, **kwargs) -> int:
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_make_vec_gives_the_native_vector_env_with_batched_spaces(env_id):
-    venv = gym.make_vec(env_id, num_envs=3, action_mode="stiffness+vmc")
+def test_make_vec_gives_the_native_vector_env_with_batched_spaces(env_id, engine):
+    name, kw = engine
+    venv = gym.make_vec(env_id, num_envs=3, action_mode="stiffness+vmc", **kw)
     single = gym.make(env_id, action_mode="stiffness+vmc")
-    assert isinstance(venv, (InPlaceHopVectorEnv, BoomHopVectorEnv))
+    assert isinstance(venv, CLASSES[name][ENV_IDS.index(env_id)])
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     assert venv.single_observation_space == single.observation_space
     assert venv.single_action_space == single.action_space
@@ -89,23 +102,39 @@ def test_make_vec_gives_the_native_vector_env_with_batched_spaces(env_id):
     assert rew.shape == term.shape == trunc.shape == (3,)
     assert all(info[f"reward_{name}"].shape == (3,) for name in single.unwrapped._term_names())
     np.testing.assert_allclose(sum(info[f"reward_{n}"] for n in single.unwrapped._term_names()), rew, rtol=1e-12)
-    assert gym.make_vec(env_id, num_envs=2).action_space == gym.spaces.MultiDiscrete([2, 2])
+    assert gym.make_vec(env_id, num_envs=2, **kw).action_space == gym.spaces.MultiDiscrete([2, 2])
 
 
-def test_inplace_vector_equals_singles_over_episodes_with_autoreset():
-    assert _run_against_singles("vllsa_gym/InPlaceHop-v0", 130, max_time=0.8, **FAST) >= N  # every env ended
+def test_inplace_vector_equals_singles_over_episodes_with_autoreset(engine):
+    assert _run_against_singles("vllsa_gym/InPlaceHop-v0", 130, engine[1], max_time=0.8, **FAST) >= N  # all ended
 
 
-def test_boom_vector_equals_singles_with_residual_actions():
-    assert _run_against_singles("vllsa_gym/BoomHop-v0", 70, action_mode="stiffness+vmc", max_time=0.5, **FAST) >= N
+def test_boom_vector_equals_singles_with_residual_actions(engine):
+    assert _run_against_singles("vllsa_gym/BoomHop-v0", 70, engine[1], action_mode="stiffness+vmc", max_time=0.5,
+                                **FAST) >= N
 
 
-def test_vector_equals_singles_with_a_widened_knee_range():
-    assert _run_against_singles("vllsa_gym/InPlaceHop-v0", 60, max_time=0.6, knee_range=KNEE_RANGE_RETRACT, **FAST)
+def test_vector_equals_singles_with_a_widened_knee_range(engine):
+    assert _run_against_singles("vllsa_gym/InPlaceHop-v0", 60, engine[1], max_time=0.6, knee_range=KNEE_RANGE_RETRACT,
+                                **FAST)
 
 
-def test_autoreset_is_next_step():
-    venv = gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=2, max_time=0.1, settle_time=0.05, decimation=20)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_kernel_vector_equals_singles_with_every_sim2real_option(env_id):
+    sim2real = Sim2RealOptions(command_latency=2, feedback_latency=1, encoder_noise=1e-3, rate_noise=0.02,
+                               current_noise=0.05, randomize=True)
+    # decimation 7 against max_time 0.5: episodes end inside a step, so the noise generators are rewound
+    assert _run_against_singles(env_id, 90, {}, action_mode="continuous", sim2real=sim2real, max_time=0.5,
+                                settle_time=0.05, decimation=7) >= N
+
+
+def test_kernel_vector_without_settling_still_jumps():
+    assert _run_against_singles("vllsa_gym/InPlaceHop-v0", 40, {}, max_time=0.3, settle_time=0.0, decimation=10) >= N
+
+
+def test_autoreset_is_next_step(engine):
+    venv = gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=2, max_time=0.1, settle_time=0.05, decimation=20,
+                        **engine[1])
     venv.reset(seed=1)
     done = np.zeros(2, dtype=bool)
     for _ in range(10):
@@ -119,8 +148,8 @@ def test_autoreset_is_next_step():
     assert np.allclose(info["time"][done], 0.05)
 
 
-def test_partial_reset_and_seed_list():
-    venv = gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=3, **FAST)
+def test_partial_reset_and_seed_list(engine):
+    venv = gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=3, **engine[1], **FAST)
     obs, _ = venv.reset(seed=[3, 4, 5])
     again, _ = venv.reset(seed=3)
     np.testing.assert_array_equal(obs, again)
@@ -132,8 +161,9 @@ def test_partial_reset_and_seed_list():
         venv.reset(options={"reset_mask": np.array([1, 0, 0])})
 
 
-def test_gymnasium_vector_wrappers_accept_it():
-    venv = gym.wrappers.vector.RecordEpisodeStatistics(gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=2, **FAST))
+def test_gymnasium_vector_wrappers_accept_it(engine):
+    venv = gym.wrappers.vector.RecordEpisodeStatistics(gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=2,
+                                                                    **engine[1], **FAST))
     venv = gym.wrappers.vector.NormalizeObservation(venv)
     venv.reset(seed=0)
     for _ in range(3):
@@ -147,9 +177,12 @@ def test_gymnasium_vector_wrappers_accept_it():
     (dict(nthread=-1), ValueError),
     (dict(energy_weight=-1.0), ValueError),
     (dict(bogus=1), ValueError),
-    (dict(sim2real=Sim2RealOptions(command_latency=2)), NotImplementedError),
     (dict(record_ticks=True), NotImplementedError),
-    (dict(settle_time=0.0), NotImplementedError),
+    (dict(native_tick="yes"), ValueError),
+    (dict(native_tick=True, record_ticks=True), ValueError),
+    (dict(native_tick=True, sim2real=Sim2RealOptions(command_latency=65)), ValueError),
+    (dict(native_tick=False, sim2real=Sim2RealOptions(command_latency=2)), NotImplementedError),
+    (dict(native_tick=False, settle_time=0.0), NotImplementedError),
 ])
 def test_bad_kwargs(kwargs, error):
     kwargs = dict(kwargs)
@@ -158,8 +191,8 @@ def test_bad_kwargs(kwargs, error):
         gym.make_vec("vllsa_gym/BoomHop-v0", num_envs=num_envs, **kwargs)
 
 
-def test_bad_actions_name_the_valid_ones():
-    venv = gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=2, **FAST)
+def test_bad_actions_name_the_valid_ones(engine):
+    venv = gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=2, **engine[1], **FAST)
     venv.reset(seed=0)
     with pytest.raises(ValueError, match="valid"):
         venv.step(np.array([0, 2]))

@@ -19,6 +19,7 @@
    rollout through this kernel equals the Python tick's bit for bit. */
 
 #include <math.h>
+#include <pthread.h>
 #include <string.h>
 
 #include <mujoco/mujoco.h>
@@ -171,6 +172,29 @@ static int machine_update(const double *cfg, double *st, double *out, double h, 
   return 1;
 }
 
+/* One event of LegHopEnv._tick's loop over the machine's events: logged at the env's tick count; entering
+   RETRACTION withdraws the policy's decision, LANDING pays the hop's peak foot height as its lift. */
+static void record_event(double *st, double *out, int phase) {
+  int n = (int)out[OUT_N_EVENTS];
+  double *row = out + OUT_EVENTS + EVENT_WIDTH * n;
+  row[0] = st[ST_TICK_COUNT];
+  row[1] = phase;
+  row[2] = 0.0;
+  if (phase == PHASE_RETRACTION) st[ST_DECIDED] = 0.0;
+  if (phase == PHASE_LANDING) {
+    row[2] = out[OUT_LANDED] = st[ST_HOP_PEAK];
+    st[ST_HOP_PEAK] = 0.0;
+  }
+  out[OUT_N_EVENTS] = n + 1;
+}
+
+/* HopPhaseMachine.command_jump: INITIAL -> EXTENSION, its event logged by the next tick. */
+static void command_jump(const double *cfg, double *st, double *out) {
+  if ((int)st[ST_PM_PHASE] != PHASE_INITIAL) return;
+  enter_phase(cfg, st, out, PHASE_EXTENSION);
+  st[ST_PENDING + (st[ST_PENDING] >= 0.0)] = PHASE_EXTENSION; /* after a reset's, when no tick ran since */
+}
+
 /* -- the env's MuJoCo-side quantities ------------------------------------------------------------ */
 static int touches(const mjData *d, int geom) {
   for (int k = 0; k < d->ncon; k++)
@@ -239,7 +263,7 @@ static void plant_tick(const mjModel *m, mjData *d, const double *cfg, double *s
 
 /* One LegHopEnv._tick.  Returns STATUS_OK, or STATUS_CONTROLLER_INPUT / STATUS_CONTROLLER_OUTPUT when
    the controller would raise (nothing of the tick is done then: Python reruns it and raises). */
-static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, double *out) {
+static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, const double *noise) {
   const double *in = st + ST_MEASURED;
   double theta_H = in[SENS_THETA_H], theta_K = in[SENS_THETA_K];
   double dtheta_H = in[SENS_DTHETA_H], dtheta_K = in[SENS_DTHETA_K], slider_x = in[SENS_SLIDER_X];
@@ -299,24 +323,21 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
   double sens[SENS_SIZE];
   plant_tick(m, d, cfg, st, command[0], command[1], st[ST_SLIDER_TARGET], sens);
   memcpy(st + ST_SENSORS, sens, sizeof sens);
+  if (noise) { /* LegHopEnv._measure: encoder, rate and current noise, drawn by the caller in this order */
+    static const int noisy[N_NOISE] = {SENS_THETA_H, SENS_THETA_K, SENS_DTHETA_H, SENS_DTHETA_K, SENS_CURRENT_HIP,
+                                       SENS_CURRENT_KNEE};
+    for (int k = 0; k < N_NOISE; k++) sens[noisy[k]] = sens[noisy[k]] + noise[k];
+  }
   delay_push(st + ST_FB_BUFFER, SENS_SIZE, (int)cfg[CFG_FB_LATENCY], st + ST_FB_START, st + ST_FB_COUNT, sens);
   memcpy(st + ST_MEASURED, sens, sizeof sens);
   st[ST_TICK_COUNT] += 1.0;
-  /* the env's events: at most one phase change per tick */
+  /* the env's events: those queued from outside the ticks (reset, jump command), then this tick's */
   out[OUT_LANDED] = -1.0;
-  if (changed) {
-    int n = (int)out[OUT_N_EVENTS];
-    double *row = out + OUT_EVENTS + EVENT_WIDTH * n;
-    row[0] = st[ST_TICK_COUNT];
-    row[1] = out[OUT_NEW_PHASE];
-    row[2] = 0.0;
-    if (p == PHASE_RETRACTION) st[ST_DECIDED] = 0.0;
-    if (p == PHASE_LANDING) {
-      row[2] = out[OUT_LANDED] = st[ST_HOP_PEAK];
-      st[ST_HOP_PEAK] = 0.0;
-    }
-    out[OUT_N_EVENTS] = n + 1;
+  for (int k = 0; k < N_PENDING && st[ST_PENDING + k] >= 0.0; k++) {
+    record_event(st, out, (int)st[ST_PENDING + k]);
+    st[ST_PENDING + k] = -1.0;
   }
+  if (changed) record_event(st, out, p);
   if (p == PHASE_EXTENSION || p == PHASE_RETRACTION || p == PHASE_EXTEND_BACK) {
     double foot = d->site_xpos[3 * (int)cfg[CFG_FOOT_SITE] + 2] - cfg[CFG_FOOT_RADIUS];
     st[ST_HOP_PEAK] = py_max(st[ST_HOP_PEAK], foot);
@@ -324,14 +345,54 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
   return STATUS_OK;
 }
 
-/* Up to n ticks of LegHopEnv.step (check_end = 1) or of reset's settling (check_end = 0: ticks only).
-   Returns the ticks done; out[OUT_STATUS] says why it stopped. */
-int vllsa_leg_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, int n, int check_end) {
-  out[OUT_N_EVENTS] = 0.0; /* OUT_LIFT ... OUT_COLLISION come in as the step's terms so far */
+/* What the env's info reads from MuJoCo after the call (LegPlant.hip_height, foot_height, foot_in_contact,
+   the boom's arc). */
+static void row_outputs(const mjData *d, const double *cfg, double *out) {
+  out[OUT_HIP_HEIGHT] = d->site_xpos[3 * (int)cfg[CFG_HIP_SITE] + 2];
+  out[OUT_FOOT_HEIGHT] = d->site_xpos[3 * (int)cfg[CFG_FOOT_SITE] + 2] - cfg[CFG_FOOT_RADIUS];
+  int foot = (int)cfg[CFG_FOOT_GEOM], floor = (int)cfg[CFG_FLOOR_GEOM];
+  out[OUT_CONTACT] = 0.0;
+  for (int k = 0; k < d->ncon; k++) {
+    const int *g = d->contact[k].geom;
+    if ((g[0] == foot && g[1] == floor) || (g[1] == foot && g[0] == floor)) {
+      out[OUT_CONTACT] = 1.0;
+      break;
+    }
+  }
+  out[OUT_ARC] = cfg[CFG_BOOM] != 0.0 ? arc(cfg, d) : 0.0;
+}
+
+static int run_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, const double *noise,
+                     int n, int check_end);
+
+/* Up to n ticks in one of three modes:
+   MODE_SETTLE  all n ticks, no end checks (LegHopEnv.reset's settling);
+   MODE_STEP    LegHopEnv.step: reward terms (OUT_LIFT ... OUT_COLLISION come in as the step's terms so far),
+                stopping at the episode's end or time limit;
+   MODE_RESET   the rest of LegHopEnv.reset after the pose is set: n settling ticks, their events dropped,
+                the jump command, and (boom) the arc as the first step's reference.
+   noise: NULL, or N_NOISE sensor-noise samples per tick.  Returns the ticks done; out[OUT_STATUS] says
+   why it stopped; out[OUT_HIP_HEIGHT ...] hold the info's MuJoCo quantities afterwards. */
+int vllsa_leg_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, const double *noise,
+                    int n, int mode) {
+  out[OUT_N_EVENTS] = 0.0;
   out[OUT_STATUS] = STATUS_OK;
+  int done = run_ticks(m, d, cfg, st, out, noise, n, mode == MODE_STEP);
+  if (mode == MODE_RESET && out[OUT_STATUS] == STATUS_OK) {
+    out[OUT_N_EVENTS] = 0.0;
+    command_jump(cfg, st, out);
+    if (cfg[CFG_BOOM] != 0.0) st[ST_ARC_LAST] = arc(cfg, d);
+  }
+  out[OUT_DONE] = done;
+  row_outputs(d, cfg, out);
+  return done;
+}
+
+static int run_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, const double *noise,
+                     int n, int check_end) {
   int done = 0;
   while (done < n) {
-    int status = env_tick(m, d, cfg, st, out);
+    int status = env_tick(m, d, cfg, st, out, noise ? noise + N_NOISE * done : NULL);
     if (status != STATUS_OK) {
       out[OUT_STATUS] = status;
       return done;
@@ -364,4 +425,51 @@ int vllsa_leg_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, 
     }
   }
   return done;
+}
+
+/* -- many legs at once ---------------------------------------------------------------------------- */
+typedef struct {
+  const mjModel **m;
+  mjData **d;
+  const double *cfg, *noise;
+  double *st, *out;
+  const int *n, *mode;
+  int rows, out_stride, noise_stride;
+  int next; /* the next row to take (atomic) */
+} Batch;
+
+static void *batch_worker(void *arg) {
+  Batch *b = arg;
+  for (;;) {
+    int r = __atomic_fetch_add(&b->next, 1, __ATOMIC_RELAXED);
+    if (r >= b->rows) return NULL;
+    if (b->n[r] < 0) continue;
+    vllsa_leg_ticks(b->m[r], b->d[r], b->cfg + (size_t)r * CFG_SIZE, b->st + (size_t)r * ST_SIZE,
+                    b->out + (size_t)r * b->out_stride, b->noise ? b->noise + (size_t)r * b->noise_stride : NULL,
+                    b->n[r], b->mode[r]);
+  }
+}
+
+/* vllsa_leg_ticks for rows r = 0 .. rows-1 (n[r] ticks in mode[r]), each on its own
+   MjModel / MjData and its row of cfg, st, out (out_stride doubles a row) and noise (noise_stride); n[r] < 0
+   skips row r (a reset with 0 settling ticks still gives the jump command).  Spread
+   over nthread threads (the calling one included).  Rows share nothing, so the result does not depend on
+   the threads.  Returns 0, or -1 when a thread could not be started (its rows then ran on the others). */
+int vllsa_leg_ticks_batch(const mjModel **m, mjData **d, const double *cfg, double *st, double *out,
+                          const double *noise, const int *n, const int *mode, int rows, int out_stride,
+                          int noise_stride, int nthread) {
+  Batch b = {m, d, cfg, noise, st, out, n, mode, rows, out_stride, noise_stride, 0};
+  pthread_t threads[MAX_THREADS];
+  int started = 0, status = 0;
+  if (nthread > MAX_THREADS) nthread = MAX_THREADS;
+  for (int k = 1; k < nthread; k++) {
+    if (pthread_create(&threads[started], NULL, batch_worker, &b) != 0) {
+      status = -1;
+      break;
+    }
+    started++;
+  }
+  batch_worker(&b);
+  for (int k = 0; k < started; k++) pthread_join(threads[k], NULL);
+  return status;
 }
