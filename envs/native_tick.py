@@ -24,11 +24,11 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
 import warnings
-from functools import lru_cache
 from pathlib import Path
 
 import mujoco
@@ -152,42 +152,75 @@ def build_library() -> Path:
     """Compile the kernel (once per source version) and return the shared library's path.
 
     Raises:
-        RuntimeError: no C compiler, or it failed (its message is included).
+        RuntimeError: no C compiler, it failed (its message is included), or the cache folder is not
+            writable.
     """
     target = _library_path()
     if target.exists():
         return target
-    target.parent.mkdir(parents=True, exist_ok=True)
     mj = _mujoco_dir()
     libs = sorted(mj.glob("libmujoco.so*"))
     if not libs:
         raise RuntimeError(f"no libmujoco.so* in {mj}; the native tick needs the mujoco wheel's library")
-    compiler = os.environ.get("CC", "cc")
-    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+    compiler = shlex.split(os.environ.get("CC") or "cc")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp_dir = tempfile.TemporaryDirectory(dir=target.parent)
+    except OSError as err:
+        raise RuntimeError(f"the kernel's cache folder {target.parent} is not writable ({err}); "
+                           "set VLLSA_GYM_CACHE to a writable folder") from err
+    with tmp_dir as tmp:
         Path(tmp, "layout.h").write_text(layout_header())
         built = Path(tmp, target.name)
-        command = [compiler, *COMPILE_FLAGS, f"-I{tmp}", f"-I{mj / 'include'}", str(SOURCE), "-o", str(built),
+        command = [*compiler, *COMPILE_FLAGS, f"-I{tmp}", f"-I{mj / 'include'}", str(SOURCE), "-o", str(built),
                    f"-L{mj}", f"-l:{libs[0].name}", f"-Wl,-rpath,{mj}", "-lm"]
         try:
             result = subprocess.run(command, capture_output=True, text=True)
         except OSError as err:
-            raise RuntimeError(f"C compiler {compiler!r} not found ({err}); set CC or install one (e.g. gcc)") from err
+            raise RuntimeError(f"C compiler {' '.join(compiler)!r} not found ({err}); set CC or install one "
+                               "(e.g. gcc)") from err
         if result.returncode != 0:
             raise RuntimeError(f"compiling {SOURCE.name} failed ({' '.join(command)}):\n{result.stderr.strip()}")
         os.replace(built, target)  # atomic: another process may build the same file at once
     return target
 
 
-@lru_cache(maxsize=1)
-def load_kernel():
-    """The kernel's library (built on first use): ``vllsa_leg_ticks`` for one leg, ``vllsa_leg_ticks_batch``
-    for many; raises RuntimeError when it cannot be built."""
-    lib = ctypes.CDLL(str(build_library()))
+def open_library() -> ctypes.CDLL:
+    """Build (where needed) and load the kernel's library; a cached file that does not load (corrupt,
+    or another machine's) is rebuilt once.  Raises RuntimeError when that fails too."""
+    path = build_library()
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError:
+        path.unlink(missing_ok=True)
+        path = build_library()
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError as err:
+            raise RuntimeError(f"the kernel's library {path} does not load ({err}); delete it or set "
+                               "VLLSA_GYM_CACHE to another folder") from err
     lib.vllsa_leg_ticks.restype = ctypes.c_int
     lib.vllsa_leg_ticks.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_int, ctypes.c_int]
     lib.vllsa_leg_ticks_batch.restype = ctypes.c_int
     lib.vllsa_leg_ticks_batch.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_int] * 4
     return lib
+
+
+_KERNEL: list = []  # the loaded library, or the RuntimeError of the one try
+
+
+def load_kernel() -> ctypes.CDLL:
+    """The kernel's library, loaded once per process: ``vllsa_leg_ticks`` for one leg,
+    ``vllsa_leg_ticks_batch`` for many.  Raises the RuntimeError of :func:`open_library` (tried once:
+    a failed build is not retried for every env)."""
+    if not _KERNEL:
+        try:
+            _KERNEL.append(open_library())
+        except RuntimeError as err:
+            _KERNEL.append(err)
+    if isinstance(_KERNEL[0], RuntimeError):
+        raise _KERNEL[0]
+    return _KERNEL[0]
 
 
 def unsupported_reason(record_ticks: bool, sim2real) -> str:
@@ -483,5 +516,6 @@ def _unpack_delay(st: list, prefix: str, width: int) -> list:
     return [st[at + width * ((start + k) % cap):at + width * ((start + k) % cap) + width] for k in range(count)]
 
 
-__all__ = ["NativeTicker", "build_library", "kernel_available", "kernel_or_none", "layout_header", "load_kernel", "noise_draws",
+__all__ = ["NativeTicker", "build_library", "kernel_available", "kernel_or_none", "layout_header", "load_kernel",
+           "open_library", "noise_draws",
            "out_size", "sim_error_text", "status_name", "unsupported_reason"]

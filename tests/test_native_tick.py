@@ -213,6 +213,33 @@ def test_a_build_failure_names_the_compiler(tmp_path, monkeypatch, compiler, mat
     with pytest.raises(RuntimeError, match=match):
         native_tick.build_library()
     assert not list(tmp_path.glob("*.so"))
+    monkeypatch.setattr(native_tick, "_KERNEL", [])
+    for _ in range(2):  # a failed build is tried once, and its error kept
+        with pytest.raises(RuntimeError, match=match):
+            native_tick.load_kernel()
+    assert len(native_tick._KERNEL) == 1
+
+
+def test_a_corrupt_cached_library_is_rebuilt(tmp_path, monkeypatch):
+    monkeypatch.setenv("VLLSA_GYM_CACHE", str(tmp_path))
+    path = native_tick.build_library()
+    path.write_bytes(b"not a shared library")
+    lib = native_tick.open_library()
+    assert hasattr(lib, "vllsa_leg_ticks") and path.read_bytes()[:4] == b"\x7fELF"
+
+
+def test_an_unwritable_cache_folder_is_named(tmp_path, monkeypatch):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv("VLLSA_GYM_CACHE", str(blocker / "cache"))
+    with pytest.raises(RuntimeError, match="cache folder .*a_file/cache is not writable.*VLLSA_GYM_CACHE"):
+        native_tick.build_library()
+
+
+def test_a_compiler_command_with_arguments(tmp_path, monkeypatch):
+    monkeypatch.setenv("VLLSA_GYM_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "env cc")  # $CC may be a command line, as for make
+    assert native_tick.build_library().exists()
 
 
 def test_without_a_kernel_the_env_warns_once_and_ticks_in_python(monkeypatch):
