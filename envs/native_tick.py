@@ -115,6 +115,8 @@ def _offsets(fields) -> dict[str, int]:
 
 CFG, ST, OUT = _offsets(_CFG), _offsets(_ST), _offsets(_OUT)
 """Slot offsets of the three arrays by name (``"SIZE"``: the length; OUT grows by the events)."""
+_PACKED = ST["MEASURED"] + len(_SENSORS)  # NativeTicker._pack fills st[:_PACKED] in one assignment
+assert ST["PENDING"] == len(_MACHINE + _SLIDER + _PLANT + _ENV) and ST["SENSORS"] == ST["PENDING"] + N_PENDING
 
 
 def layout_header() -> str:
@@ -355,32 +357,21 @@ class NativeTicker:
 
     def _pack(self) -> None:
         env, plant, ctl = self.env, self.env.plant, self.env.controller
-        m, slider, s = ctl.machine, plant.slider, plant.slider.state
-        st = self.st
-        values = {
-            "PM_TICK": m.tick, "PM_PHASE": m._phase, "PM_START": m._start, "PM_DEADLINE": m._deadline,
-            "PM_HOPS": m._hops, "PM_TD_N": m._td_n, "PM_SETTLE_N": m._settle_n, "PM_ARMED": m._armed,
-            "PM_RELEASED": m._released,
-            "SL_X": s.x, "SL_V": s.v, "SL_FORCE_LIMIT": s.force_limit, "SL_DIRECTION": s.direction,
-            "SL_POWER": slider.power, "SL_SPEED": slider.speed,
-            "TAU_MOTOR_HIP": plant.tau_motor[0], "TAU_MOTOR_KNEE": plant.tau_motor[1], "TAU_VLLSA": plant.tau_vllsa,
-            "POWER_HIP": plant.power[0], "POWER_KNEE": plant.power[1],
-            "SIM_ERROR": _SIM_ERRORS.index(plant.sim_error),
-            "TICK_COUNT": env.tick_count, "DECIDED": env._decided, "SLIDER_TARGET": env.slider_target,
-            "DD": env.targets.dd, "DH_EXTEND": env.targets.dh_extend, "DH_RETRACT": env.targets.dh_retract,
-            "OFF_D": ctl.target_offset[0], "OFF_H": ctl.target_offset[1], "HOP_PEAK": env._hop_peak_foot,
-            "ARC_LAST": getattr(env, "_arc_last", 0.0), "COLLIDED": env._collided, "CLEARED": env._cleared,
-        }
-        for name, value in values.items():
-            st[ST[name]] = value
+        m, slider, s, t = ctl.machine, plant.slider, plant.slider.state, env.targets
         queued = [int(event.phase) for event in m.events]  # LegHopEnv._run_ticks: at most N_PENDING
-        st[ST["PENDING"]:ST["PENDING"] + N_PENDING] = queued + [-1] * (N_PENDING - len(queued))
-        for prefix, meter in (("SL", slider.meter), ("HIP", plant.hip_meter), ("KNEE", plant.knee_meter)):
-            _pack_meter(st, prefix, meter)
-        st[ST["SENSORS"]:ST["SENSORS"] + len(_SENSORS)] = _sensor_values(env._sensors)
-        st[ST["MEASURED"]:ST["MEASURED"] + len(_SENSORS)] = _sensor_values(env._measured)
-        _pack_delay(st, "CMD", env._command_delay._buffer, 2)
-        _pack_delay(st, "FB", [_sensor_values(v) for v in env._feedback_delay._buffer], len(_SENSORS))
+        values = [  # the slots from PM_TICK to MEASURED's last, in the layout's order (_PACKED)
+            m.tick, m._phase, m._start, m._deadline, m._hops, m._td_n, m._settle_n, m._armed, m._released,
+            s.x, s.v, s.force_limit, s.direction, slider.power, slider.speed, *_meter_values(slider.meter),
+            plant.tau_motor[0], plant.tau_motor[1], plant.tau_vllsa, plant.power[0], plant.power[1],
+            *_meter_values(plant.hip_meter), *_meter_values(plant.knee_meter), _SIM_ERRORS.index(plant.sim_error),
+            env.tick_count, env._decided, env.slider_target, t.dd, t.dh_extend, t.dh_retract,
+            ctl.target_offset[0], ctl.target_offset[1], env._hop_peak_foot, getattr(env, "_arc_last", 0.0),
+            env._collided, env._cleared,
+            *queued, *[-1] * (N_PENDING - len(queued)), *_sensor_values(env._sensors), *_sensor_values(env._measured),
+        ]
+        self.st[:_PACKED] = values
+        _pack_delay(self.st, "CMD", env._command_delay._buffer, 2)
+        _pack_delay(self.st, "FB", [_sensor_values(v) for v in env._feedback_delay._buffer], len(_SENSORS))
 
     def _unpack(self) -> None:
         env, plant, ctl = self.env, self.env.plant, self.env.controller
@@ -493,11 +484,10 @@ def _sensors(st: list, at: int) -> Sensors:
     return Sensors(*st[at:at + len(_SENSORS)])
 
 
-def _pack_meter(st: np.ndarray, prefix: str, meter) -> None:
-    st[ST[f"{prefix}_ENERGY"]] = meter.energy
+def _meter_values(meter) -> tuple:
+    """An EnergyMeter's (energy, last power, has a last power) slots."""
     has = meter.last_power is not None
-    st[ST[f"{prefix}_LAST_POWER"]] = meter.last_power if has else 0.0
-    st[ST[f"{prefix}_HAS_LAST"]] = has
+    return meter.energy, meter.last_power if has else 0.0, has
 
 
 def _pack_delay(st: np.ndarray, prefix: str, rows: list, width: int) -> None:
