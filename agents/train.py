@@ -136,9 +136,18 @@ def _plan(req: TrainRequest) -> dict:
 
 
 def _vec_env(config: dict, seed: int):
+    """The training envs: one env in SB3's DummyVecEnv; several leg envs in the native vector env
+    (:class:`~vllsa_gym.agents.native_vec_env.NativeVecEnv`, one process on every core), other envs
+    in SB3's SubprocVecEnv.  Env i is seeded ``seed + i`` in each."""
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
+    from vllsa_gym.agents.native_vec_env import NativeVecEnv, has_native_vector_env
+
+    if config["n_envs"] > 1 and has_native_vector_env(config["env_id"]):
+        venv = VecMonitor(NativeVecEnv(config["env_id"], config["n_envs"], config["env_kwargs"]))
+        venv.seed(seed)
+        return venv
     factory = functools.partial(make_env, config["env_id"], config["env_kwargs"])
     cls = SubprocVecEnv if config["n_envs"] > 1 else DummyVecEnv
     return make_vec_env(factory, n_envs=config["n_envs"], seed=seed, vec_env_cls=cls)

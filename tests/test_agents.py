@@ -75,6 +75,22 @@ def test_run_writes_model_card_checkpoints_and_curves(ppo_run):
     assert (ppo_run / "learning_curve.png").stat().st_size > 0
 
 
+def test_several_envs_train_on_the_native_vector_env(hp_dir, tmp_path, monkeypatch):
+    from vllsa_gym.agents import native_vec_env
+
+    made = []
+    original = native_vec_env.NativeVecEnv.__init__
+
+    def spy(self, env_id, num_envs, env_kwargs=None):
+        made.append(num_envs)
+        original(self, env_id, num_envs, env_kwargs)
+
+    monkeypatch.setattr(native_vec_env.NativeVecEnv, "__init__", spy)
+    run = train(request(hp_dir, tmp_path, name="ppo2", timesteps=256, n_envs=2, eval_freq=256, checkpoint_freq=256))
+    card = json.loads((run / rf.CARD).read_text())
+    assert made == [2] and card["n_envs"] == 2 and card["timesteps"] == 256 and (run / rf.MODEL).is_file()
+
+
 def test_loaded_agent_is_a_policy_and_acts_in_its_env(ppo_run):
     env = gym.make(IN_PLACE, action_mode="binary", **SHORT)
     agent = rf.AgentPolicy(ppo_run, env)
