@@ -68,7 +68,7 @@ as in-place.
 | ``params`` | ``RobotParams()`` | the robot's calibrated parameters |
 | ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad]; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
 | ``record_ticks`` | False | keep a per-tick trace, :meth:`LegHopEnv.rollout` |
-| ``native_tick`` | None | run the ticks in the C kernel of :mod:`vllsa_gym.envs.native_tick` (bit-identical to the Python tick, ~3.6× faster). None: the kernel where it applies (not with ``record_ticks``), else the Python tick (a warning once if the kernel cannot be built); True: the kernel or an error; False: the Python tick |
+| ``native_tick`` | None | run the ticks in the C kernel of :mod:`vllsa_gym.envs.native_tick` (bit-identical to the Python tick, ~3.6× faster). None: the kernel where it applies (every option but a latency over 64 ticks), else the Python tick (a warning once if the kernel cannot be built); True: the kernel or an error; False: the Python tick |
 | ``render_mode`` | None | ``"rgb_array"`` (headless: MUJOCO_GL=egl or osmesa) |
 | ``width``, ``height`` | 640, 480 | image size of ``rgb_array`` |
 

@@ -38,6 +38,7 @@ from vllsa_gym.actions import Targets
 from vllsa_gym.actuator import _gain
 from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH
 from vllsa_gym.envs.plant import INSTABILITY_WARNINGS, Sensors
+from vllsa_gym.envs.trace import TRACE_FIELDS
 from vllsa_gym.phases import _PHASES, Phase
 
 SOURCE = Path(__file__).resolve().parent / "native" / "leg_ticks.c"
@@ -131,7 +132,7 @@ def layout_header() -> str:
     lines += [f"#define STATUS_{name} {k}" for k, name in enumerate(_STATUS)]
     lines += ["#define SIM_ERROR_NON_FINITE 1", "#define SIM_ERROR_UNSTABLE 2", f"#define EVENT_WIDTH {EVENT_WIDTH}",
               f"#define N_NOISE {len(_NOISE_SCALES)}", f"#define MAX_THREADS {MAX_THREADS}",
-              f"#define N_PENDING {N_PENDING}"]
+              f"#define N_PENDING {N_PENDING}", f"#define TRACE_BASIC {len(TRACE_FIELDS)}"]
     lines += [f"#define MODE_{name} {k}" for k, name in enumerate(MODES)]
     return "\n".join(lines) + "\n"
 
@@ -202,7 +203,7 @@ def open_library() -> ctypes.CDLL:
             raise RuntimeError(f"the kernel's library {path} does not load ({err}); delete it or set "
                                "VLLSA_GYM_CACHE to another folder") from err
     lib.vllsa_leg_ticks.restype = ctypes.c_int
-    lib.vllsa_leg_ticks.argtypes = [ctypes.c_void_p] * 6 + [ctypes.c_int, ctypes.c_int]
+    lib.vllsa_leg_ticks.argtypes = [ctypes.c_void_p] * 7 + [ctypes.c_int] * 3
     lib.vllsa_leg_ticks_batch.restype = ctypes.c_int
     lib.vllsa_leg_ticks_batch.argtypes = [ctypes.c_void_p] * 8 + [ctypes.c_int] * 4
     return lib
@@ -225,10 +226,8 @@ def load_kernel() -> ctypes.CDLL:
     return _KERNEL[0]
 
 
-def unsupported_reason(record_ticks: bool, sim2real) -> str:
-    """Why an env with these options must tick in Python ("" when the kernel applies)."""
-    if record_ticks:
-        return "record_ticks=True (the per-tick trace is recorded in Python)"
+def unsupported_reason(sim2real) -> str:
+    """Why an env with these sim-to-real options must tick in Python ("" when the kernel applies)."""
     if max(sim2real.command_latency, sim2real.feedback_latency) > MAX_LATENCY:
         return f"a latency over {MAX_LATENCY} ticks"
     return ""
@@ -258,7 +257,7 @@ def kernel_or_none(env, required: bool | None):
     with a warning when it cannot be built), True raises ValueError/RuntimeError instead, False returns None."""
     if required is False:
         return None
-    reason = unsupported_reason(env.record_ticks, env.sim2real)
+    reason = unsupported_reason(env.sim2real)
     if reason:
         if required:
             raise ValueError(f"native_tick=True is not valid with {reason}; valid: native_tick=None or False")
@@ -434,9 +433,15 @@ class NativeTicker:
             before = env.np_random.bit_generator.state
             noise = noise_draws(env, n)
         mode = MODES.index("SETTLE" if terms is None else "STEP")
+        trace = env.trace
+        rows = None if trace is None else np.empty((n, trace.row_width()))
         done = load_kernel().vllsa_leg_ticks(plant.model._address, plant.data._address, self.cfg.ctypes.data,
                                              self.st.ctypes.data, out.ctypes.data,
-                                             None if noise is None else noise.ctypes.data, n, mode)
+                                             None if noise is None else noise.ctypes.data,
+                                             None if rows is None else rows.ctypes.data,
+                                             0 if rows is None else rows.shape[1], n, mode)
+        if rows is not None:
+            trace.extend(rows[:done])
         if noise is not None and done < n:
             env.np_random.bit_generator.state = before
             noise_draws(env, done)

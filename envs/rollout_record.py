@@ -71,6 +71,19 @@ class PoseTrace(TickTrace):
         self._quat.append(d.xquat[self.body_ids].copy())
         self._foot.append(d.site_xpos[self.foot_site].copy())
 
+    def row_width(self) -> int:
+        """Values per tick in a row of :meth:`extend`: the trace row, then every body's position and
+        quaternion (world frame), then the foot point."""
+        return super().row_width() + 7 * len(self.body_ids) + 3
+
+    def extend(self, rows: np.ndarray) -> None:
+        """Store ticks given as rows of :meth:`row_width` values (the C tick's trace with poses)."""
+        base, nb = super().row_width(), len(self.body_ids)
+        super().extend(rows[:, :base])
+        self._pos.extend(rows[:, base:base + 3 * nb].reshape(-1, nb, 3).copy())
+        self._quat.extend(rows[:, base + 3 * nb:base + 7 * nb].reshape(-1, nb, 4).copy())
+        self._foot.extend(rows[:, base + 7 * nb:base + 7 * nb + 3].copy())
+
     def poses(self) -> BodyPoses:
         """The stored poses as arrays (ticks first)."""
         n, b = len(self._pos), len(self.body_ids)

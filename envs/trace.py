@@ -42,6 +42,16 @@ class TickTrace:
         for name, value in zip(TRACE_FIELDS, values):
             self.columns[name].append(value)
 
+    def row_width(self) -> int:
+        """Values per tick in a row of :meth:`extend` (the C tick's trace rows)."""
+        return len(TRACE_FIELDS)
+
+    def extend(self, rows: np.ndarray) -> None:
+        """Store ticks given as rows of :data:`TRACE_FIELDS` values (as the C tick of
+        :mod:`vllsa_gym.envs.native_tick` writes them)."""
+        for k, name in enumerate(TRACE_FIELDS):
+            self.columns[name].extend(rows[:, k].tolist())
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The trace as float64 arrays (``phase`` as int8)."""
         out = {name: np.asarray(col, dtype=float) for name, col in self.columns.items()}

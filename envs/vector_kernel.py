@@ -283,11 +283,11 @@ def _vector_env(kernel_class: type[KernelHopVectorEnv], numpy_class: type[LegHop
     if native_tick not in (None, True, False):
         raise ValueError(f"native_tick={native_tick!r} is not valid; valid: None (where it applies), True or False")
     if native_tick is not False:
-        reason = unsupported_reason(bool(kwargs.get("record_ticks")), kwargs.get("sim2real") or Sim2RealOptions())
+        reason = unsupported_reason(kwargs.get("sim2real") or Sim2RealOptions())
         if reason and native_tick:
             raise ValueError(f"native_tick=True is not valid with {reason}; valid: native_tick=None or False")
-        if not reason and kernel_available(native_tick):
-            return kernel_class(num_envs, nthread, **kwargs)
+        if not reason and not kwargs.get("record_ticks") and kernel_available(native_tick):
+            return kernel_class(num_envs, nthread, **kwargs)  # (record_ticks: the numpy env's error)
     return numpy_class(num_envs, nthread, native_tick=native_tick, **kwargs)
 
 

@@ -150,6 +150,25 @@ def test_kernel_equals_the_python_tick_on_a_diverging_simulation():
     assert results[0] == results[1]
 
 
+@pytest.mark.parametrize("env_id", [INPLACE, BOOM])
+def test_the_kernel_records_the_trace_and_poses_the_python_tick_records(env_id):
+    from vllsa_gym.envs.rollout_record import enable_pose_trace, record_from_env
+
+    records = []
+    for native in (False, True):
+        env = make(env_id, native, record_ticks=True, knee_range=KNEE_RANGE_RETRACT, max_time=1.5, decimation=13)
+        enable_pose_trace(env)
+        episode_log(env, 3, 200)  # several episodes: the trace is the last one's, from its reset
+        records.append(record_from_env(env, env_id=env_id, policy="random", seed=3))
+    py, c = records
+    assert py.columns.keys() == c.columns.keys() and len(py.columns["t"]) > 300
+    for name in py.columns:
+        np.testing.assert_array_equal(py.columns[name], c.columns[name], err_msg=name)
+    assert py.poses.names == c.poses.names
+    for name in ("pos", "quat", "foot"):
+        np.testing.assert_array_equal(getattr(py.poses, name), getattr(c.poses, name), err_msg=name)
+
+
 def test_a_controller_error_is_raised_as_by_the_python_tick():
     messages = []
     for native in (False, True):
@@ -164,7 +183,6 @@ def test_a_controller_error_is_raised_as_by_the_python_tick():
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    (dict(record_ticks=True), "record_ticks=True"),
     (dict(sim2real=Sim2RealOptions(command_latency=native_tick.MAX_LATENCY + 1)), "latency over"),
 ])
 def test_native_tick_true_where_it_does_not_apply_is_an_error(kwargs, match):

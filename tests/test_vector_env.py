@@ -179,7 +179,7 @@ def test_gymnasium_vector_wrappers_accept_it(engine):
     (dict(bogus=1), ValueError),
     (dict(record_ticks=True), NotImplementedError),
     (dict(native_tick="yes"), ValueError),
-    (dict(native_tick=True, record_ticks=True), ValueError),
+    (dict(native_tick=True, record_ticks=True), NotImplementedError),
     (dict(native_tick=True, sim2real=Sim2RealOptions(command_latency=65)), ValueError),
     (dict(native_tick=False, sim2real=Sim2RealOptions(command_latency=2)), NotImplementedError),
     (dict(native_tick=False, settle_time=0.0), NotImplementedError),

@@ -347,23 +347,55 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
 
 /* What the env's info reads from MuJoCo after the call (LegPlant.hip_height, foot_height, foot_in_contact,
    the boom's arc). */
-static void row_outputs(const mjData *d, const double *cfg, double *out) {
-  out[OUT_HIP_HEIGHT] = d->site_xpos[3 * (int)cfg[CFG_HIP_SITE] + 2];
-  out[OUT_FOOT_HEIGHT] = d->site_xpos[3 * (int)cfg[CFG_FOOT_SITE] + 2] - cfg[CFG_FOOT_RADIUS];
+static void row_info(const mjData *d, const double *cfg, double *info) {
+  info[0] = d->site_xpos[3 * (int)cfg[CFG_HIP_SITE] + 2];
+  info[1] = d->site_xpos[3 * (int)cfg[CFG_FOOT_SITE] + 2] - cfg[CFG_FOOT_RADIUS];
   int foot = (int)cfg[CFG_FOOT_GEOM], floor = (int)cfg[CFG_FLOOR_GEOM];
-  out[OUT_CONTACT] = 0.0;
+  info[2] = 0.0;
   for (int k = 0; k < d->ncon; k++) {
     const int *g = d->contact[k].geom;
     if ((g[0] == foot && g[1] == floor) || (g[1] == foot && g[0] == floor)) {
-      out[OUT_CONTACT] = 1.0;
+      info[2] = 1.0;
       break;
     }
   }
-  out[OUT_ARC] = cfg[CFG_BOOM] != 0.0 ? arc(cfg, d) : 0.0;
+  info[3] = cfg[CFG_BOOM] != 0.0 ? arc(cfg, d) : 0.0;
+}
+
+static void row_outputs(const mjData *d, const double *cfg, double *out) {
+  double info[4];
+  row_info(d, cfg, info);
+  out[OUT_HIP_HEIGHT] = info[0];
+  out[OUT_FOOT_HEIGHT] = info[1];
+  out[OUT_CONTACT] = info[2];
+  out[OUT_ARC] = info[3];
+}
+
+/* TickTrace.append (and PoseTrace.append when width holds the poses): one row of the tick just run. */
+static void trace_row(const mjModel *m, const mjData *d, const double *cfg, const double *st, double *row,
+                      int width) {
+  const double *s = st + ST_SENSORS;
+  double values[TRACE_BASIC] = {
+      st[ST_TICK_COUNT] * 1e-3, s[SENS_THETA_H], s[SENS_THETA_K], s[SENS_DTHETA_H], s[SENS_DTHETA_K],
+      s[SENS_SLIDER_X], st[ST_SLIDER_TARGET], st[ST_TAU_MOTOR_HIP], st[ST_TAU_MOTOR_KNEE], st[ST_TAU_VLLSA],
+      st[ST_POWER_HIP], st[ST_POWER_KNEE], st[ST_SL_POWER], st[ST_HIP_ENERGY], st[ST_KNEE_ENERGY],
+      st[ST_SL_ENERGY], st[ST_PM_PHASE], 0.0, 0.0, 0.0, 0.0};
+  double info[4];
+  row_info(d, cfg, info);
+  values[TRACE_BASIC - 4] = info[1]; /* foot height */
+  values[TRACE_BASIC - 3] = info[0]; /* hip height */
+  values[TRACE_BASIC - 2] = info[2]; /* contact */
+  values[TRACE_BASIC - 1] = info[3] - cfg[CFG_ARC_START];
+  memcpy(row, values, sizeof values);
+  if (width == TRACE_BASIC) return;
+  int nb = m->nbody - 1; /* every body but the world: positions, quaternions, then the foot point */
+  memcpy(row + TRACE_BASIC, d->xpos + 3, sizeof(double) * 3 * nb);
+  memcpy(row + TRACE_BASIC + 3 * nb, d->xquat + 4, sizeof(double) * 4 * nb);
+  memcpy(row + TRACE_BASIC + 7 * nb, d->site_xpos + 3 * (int)cfg[CFG_FOOT_SITE], sizeof(double) * 3);
 }
 
 static int run_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, const double *noise,
-                     int n, int check_end);
+                     double *trace, int trace_width, int n, int check_end);
 
 /* Up to n ticks in one of three modes:
    MODE_SETTLE  all n ticks, no end checks (LegHopEnv.reset's settling);
@@ -371,13 +403,15 @@ static int run_ticks(const mjModel *m, mjData *d, const double *cfg, double *st,
                 stopping at the episode's end or time limit;
    MODE_RESET   the rest of LegHopEnv.reset after the pose is set: n settling ticks, their events dropped,
                 the jump command, and (boom) the arc as the first step's reference.
-   noise: NULL, or N_NOISE sensor-noise samples per tick.  Returns the ticks done; out[OUT_STATUS] says
-   why it stopped; out[OUT_HIP_HEIGHT ...] hold the info's MuJoCo quantities afterwards. */
+   noise: NULL, or N_NOISE sensor-noise samples per tick; trace: NULL, or trace_width values per tick
+   (TRACE_BASIC: TickTrace's row; more: PoseTrace's poses after it).  Returns the ticks done;
+   out[OUT_STATUS] says why it stopped; out[OUT_HIP_HEIGHT ...] hold the info's MuJoCo quantities
+   afterwards. */
 int vllsa_leg_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, const double *noise,
-                    int n, int mode) {
+                    double *trace, int trace_width, int n, int mode) {
   out[OUT_N_EVENTS] = 0.0;
   out[OUT_STATUS] = STATUS_OK;
-  int done = run_ticks(m, d, cfg, st, out, noise, n, mode == MODE_STEP);
+  int done = run_ticks(m, d, cfg, st, out, noise, trace, trace_width, n, mode == MODE_STEP);
   if (mode == MODE_RESET && out[OUT_STATUS] == STATUS_OK) {
     out[OUT_N_EVENTS] = 0.0;
     command_jump(cfg, st, out);
@@ -389,7 +423,7 @@ int vllsa_leg_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, 
 }
 
 static int run_ticks(const mjModel *m, mjData *d, const double *cfg, double *st, double *out, const double *noise,
-                     int n, int check_end) {
+                     double *trace, int trace_width, int n, int check_end) {
   int done = 0;
   while (done < n) {
     int status = env_tick(m, d, cfg, st, out, noise ? noise + N_NOISE * done : NULL);
@@ -397,6 +431,7 @@ static int run_ticks(const mjModel *m, mjData *d, const double *cfg, double *st,
       out[OUT_STATUS] = status;
       return done;
     }
+    if (trace) trace_row(m, d, cfg, st, trace + (size_t)trace_width * done, trace_width);
     done++;
     if (!check_end) continue;
     if (out[OUT_LANDED] >= -0.5) out[OUT_LIFT] = out[OUT_LIFT] + cfg[CFG_W_LIFT] * out[OUT_LANDED];
@@ -446,7 +481,7 @@ static void *batch_worker(void *arg) {
     if (b->n[r] < 0) continue;
     vllsa_leg_ticks(b->m[r], b->d[r], b->cfg + (size_t)r * CFG_SIZE, b->st + (size_t)r * ST_SIZE,
                     b->out + (size_t)r * b->out_stride, b->noise ? b->noise + (size_t)r * b->noise_stride : NULL,
-                    b->n[r], b->mode[r]);
+                    NULL, 0, b->n[r], b->mode[r]);
   }
 }
 
