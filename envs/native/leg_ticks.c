@@ -7,16 +7,23 @@
      LegHopEnv._tick  ->  HopController.tick (VirtualModelController.foot_state_single,
                           HopPhaseMachine._update_single, vllsa_knee_torque, torques_single)
                       ->  command DelayLine  ->  LegPlant.tick (JointMotor, SliderDrive.step,
-                          torque_unchecked, mj_step, EnergyMeter)  ->  feedback DelayLine
-     LegHopEnv.step   ->  reward terms, BoomHopEnv._step_terms, the end and time-limit checks.
+                          torque_unchecked, mj_step, EnergyMeter)  ->  sensor noise, feedback
+                          DelayLine  ->  the machine's events, TickTrace / PoseTrace rows
+     LegHopEnv.step   ->  reward terms, BoomHopEnv._step_terms, the end and time-limit checks
+     LegHopEnv.reset  ->  after the pose: the settling, the jump command (MODE_RESET, for the
+                          vector env).
 
-   Every number comes in through three double arrays whose slots are named in
-   layout.h, which vllsa_gym/envs/native_tick.py writes from its field lists:
-   cfg (constants of the episode), st (the state carried from call to call) and
-   out (what this call produced).  Python's float semantics are kept: IEEE
+   vllsa_leg_ticks_batch() runs many such legs on POSIX threads (vllsa_gym.envs.vector_kernel).
+
+   The state and constants come in through three double arrays whose slots are
+   named in layout.h, which vllsa_gym/envs/native_tick.py writes from its field
+   lists: cfg (constants of the episode), st (the state carried from call to
+   call) and out (what this call produced); the caller draws the sensor noise
+   and takes in the trace rows.  Python's float semantics are kept: IEEE
    doubles, no FMA contraction (-ffp-contract=off), min/max as Python's
-   builtins pick their operands.  tests/test_native_tick.py checks that a
-   rollout through this kernel equals the Python tick's bit for bit. */
+   builtins pick their operands.  tests/test_native_tick.py and
+   tests/test_vector_env.py check that rollouts through this kernel equal the
+   Python tick's bit for bit. */
 
 #include <math.h>
 #include <pthread.h>
