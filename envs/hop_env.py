@@ -68,7 +68,7 @@ as in-place.
 | ``params`` | ``RobotParams()`` | the robot's calibrated parameters |
 | ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad]; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
 | ``record_ticks`` | False | keep a per-tick trace, :meth:`LegHopEnv.rollout` |
-| ``native_tick`` | None | run the ticks in the C kernel of :mod:`vllsa_gym.envs.native_tick` (bit-identical to the Python tick, ~3.6× faster). None: the kernel where it applies (every option but a latency over 64 ticks), else the Python tick (a warning once if the kernel cannot be built); True: the kernel or an error; False: the Python tick |
+| ``native_tick`` | None | run the ticks in the C kernel of :mod:`vllsa_gym.envs.native_tick` (bit-identical to the Python tick, ~4× faster). None: the kernel where it applies (every option but a latency over 64 ticks), else the Python tick (a warning once if the kernel cannot be built); True: the kernel or an error; False: the Python tick |
 | ``render_mode`` | None | ``"rgb_array"`` (headless: MUJOCO_GL=egl or osmesa) |
 | ``width``, ``height`` | 640, 480 | image size of ``rgb_array`` |
 
@@ -88,10 +88,10 @@ import numpy as np
 from gymnasium import spaces
 
 from vllsa_gym.actions import DEFAULT_N_LEVELS, DEFAULT_VMC_RESIDUAL, Targets
-from vllsa_gym.actuator import stiffness_unchecked
+from vllsa_gym.actuator import reported_stiffness
 from vllsa_gym.envs.action_modes import ActionAdapter
 from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, check_range
-from vllsa_gym.envs.native_tick import N_PENDING, kernel_or_none
+from vllsa_gym.envs.native_tick import N_PENDING, check_native_tick, kernel_or_none
 from vllsa_gym.envs.plant import LegPlant
 from vllsa_gym.envs.sim2real import DelayLine, ModelRandomizer, Sim2RealOptions, sample_params
 from vllsa_gym.envs.trace import TickTrace
@@ -171,8 +171,7 @@ class LegHopEnv(gym.Env):
         self._feedback_delay = DelayLine(self.sim2real.feedback_latency)
         self.trace = TickTrace() if record_ticks else None
         self.dt = self.decimation * CONTROL_DT
-        if native_tick not in (None, True, False):
-            raise ValueError(f"native_tick={native_tick!r} is not valid; valid: None (where it applies), True or False")
+        check_native_tick(native_tick)
         self._native = kernel_or_none(self, native_tick)
 
     # -- gymnasium API ----------------------------------------------------
@@ -380,7 +379,7 @@ class LegHopEnv(gym.Env):
         """K(0, x), the spring-side stiffness of the slider position [N·m/rad] (0 when disconnected)."""
         if not self.vllsa_connected:
             return 0.0
-        return float(stiffness_unchecked(self.params.spring, 0.0, min(max(x, 0.0), self.params.spring.L * 0.999)))
+        return reported_stiffness(self.params.spring, x)
 
     def rollout(self) -> dict[str, np.ndarray]:
         """The per-tick trace of the current episode (``record_ticks=True``)."""

@@ -34,7 +34,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from vllsa_gym.actions import Targets
 from vllsa_gym.actuator import _gain
 from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH
 from vllsa_gym.envs.plant import INSTABILITY_WARNINGS, Sensors
@@ -132,7 +131,8 @@ def layout_header() -> str:
     lines += [f"#define STATUS_{name} {k}" for k, name in enumerate(_STATUS)]
     lines += ["#define SIM_ERROR_NON_FINITE 1", "#define SIM_ERROR_UNSTABLE 2", f"#define EVENT_WIDTH {EVENT_WIDTH}",
               f"#define N_NOISE {len(_NOISE_SCALES)}", f"#define MAX_THREADS {MAX_THREADS}",
-              f"#define N_PENDING {N_PENDING}", f"#define TRACE_BASIC {len(TRACE_FIELDS)}"]
+              f"#define N_PENDING {N_PENDING}", f"#define TRACE_BASIC {len(TRACE_FIELDS)}",
+              f"#define N_MACHINE {len(_MACHINE)}"]
     lines += [f"#define MODE_{name} {k}" for k, name in enumerate(MODES)]
     return "\n".join(lines) + "\n"
 
@@ -248,21 +248,33 @@ def kernel_available(required: bool | None) -> bool:
         if str(err) not in _warned:
             _warned.add(str(err))
             warnings.warn(f"the native tick is unavailable, the env ticks in Python (about 4x slower): {err}",
-                          RuntimeWarning, stacklevel=4)
+                          RuntimeWarning, stacklevel=5)
         return False
 
 
-def kernel_or_none(env, required: bool | None):
-    """The ticker for ``env``: required=None uses it where it applies and can be built (else returns None,
-    with a warning when it cannot be built), True raises ValueError/RuntimeError instead, False returns None."""
+def check_native_tick(value) -> None:
+    """Raise ValueError unless ``value`` is a valid ``native_tick`` option."""
+    if value not in (None, True, False):
+        raise ValueError(f"native_tick={value!r} is not valid; valid: None (where it applies), True or False")
+
+
+def kernel_applies(sim2real, required: bool | None) -> bool:
+    """Whether the kernel runs an env with these sim-to-real options: never for required=False; for
+    options it does not cover, False, or ValueError when required=True; else whether it builds
+    (:func:`kernel_available`)."""
     if required is False:
-        return None
-    reason = unsupported_reason(env.sim2real)
+        return False
+    reason = unsupported_reason(sim2real)
     if reason:
         if required:
             raise ValueError(f"native_tick=True is not valid with {reason}; valid: native_tick=None or False")
-        return None
-    return NativeTicker(env) if kernel_available(required) else None
+        return False
+    return kernel_available(required)
+
+
+def kernel_or_none(env, required: bool | None):
+    """The ticker for ``env`` where :func:`kernel_applies`, else None."""
+    return NativeTicker(env) if kernel_applies(env.sim2real, required) else None
 
 
 class NativeTicker:
@@ -301,11 +313,13 @@ class NativeTicker:
         put("FOOT_RADIUS", plant.foot_radius)
         put("FOOT_GEOM", idx.foot_geom)
         put("FLOOR_GEOM", idx.floor_geom)
-        put("P_THETA0", plant._theta0)
-        put("P_I", plant._i)
-        put("P_Q_MAX", plant._q_max)
-        put("P_GAIN", (_gain(spring), spring.a / spring.L, spring.L))
-        put("P_CONNECTED", plant.vllsa_connected)
+        # the plant's (possibly randomised) spring and the controller's nominal one; θ0, i, q_max as each caches them
+        for prefix, owner, model in (("P", plant, spring), ("C", ctl, ctl.params.spring)):
+            put(f"{prefix}_THETA0", owner._theta0)
+            put(f"{prefix}_I", owner._i)
+            put(f"{prefix}_Q_MAX", owner._q_max)
+            put(f"{prefix}_GAIN", (_gain(model), model.a / model.L, model.L))
+            put(f"{prefix}_CONNECTED", owner.vllsa_connected)
         for name, attr in (("X_MIN", "x_min"), ("X_MAX", "x_max"), ("TOLERANCE", "tolerance"),
                            ("FORCE_RAMP", "force_ramp"), ("F_STALL", "F_stall"), ("F_C0", "F_c0"), ("MU", "mu"),
                            ("BREAKAWAY", "breakaway_per_stiffness"), ("V_NL", "v_nl"), ("V_SET", "v_set"),
@@ -313,12 +327,6 @@ class NativeTicker:
             put(f"S_{name}", getattr(slider, attr))
         for name, motor in (("HIP_MOTOR", plant.params.hip_motor), ("KNEE_MOTOR", plant.params.knee_motor)):
             put(name, (motor.tau_peak, motor.k_t, motor.R, motor.regeneration))
-        nominal = ctl.params.spring
-        put("C_THETA0", ctl._theta0)
-        put("C_I", ctl._i)
-        put("C_Q_MAX", ctl._q_max)
-        put("C_GAIN", (_gain(nominal), nominal.a / nominal.L, nominal.L))
-        put("C_CONNECTED", ctl.vllsa_connected)
         vmc = ctl.vmc
         put("L_T", vmc.L_T)
         put("L_S", vmc.L_S)
@@ -466,13 +474,19 @@ def noise_draws(env, n: int) -> np.ndarray:
     return env.np_random.normal(0, scales, size=(n, len(scales)))
 
 
+STATUS_NAMES = np.array(_STATUS, dtype=object)
+"""Kernel status names by code (``"OK"``, ``"TERMINATED"``, ...): index it with the codes of a batch."""
+SIM_ERROR_TEXTS = np.array(_SIM_ERRORS, dtype=object)
+"""``LegPlant.sim_error``'s texts by kernel sim-error code ("" for none)."""
+
+
 def status_name(code: float) -> str:
-    """The name of a kernel status code (``"OK"``, ``"TERMINATED"``, ...)."""
+    """The name of a kernel status code."""
     return _STATUS[int(code)]
 
 
 def sim_error_text(code: float) -> str:
-    """``LegPlant.sim_error``'s text of a kernel sim-error code ("" for none)."""
+    """``LegPlant.sim_error``'s text of a kernel sim-error code."""
     return _SIM_ERRORS[int(code)]
 
 
@@ -511,6 +525,7 @@ def _unpack_delay(st: list, prefix: str, width: int) -> list:
     return [st[at + width * ((start + k) % cap):at + width * ((start + k) % cap) + width] for k in range(count)]
 
 
-__all__ = ["NativeTicker", "build_library", "kernel_available", "kernel_or_none", "layout_header", "load_kernel",
+__all__ = ["NativeTicker", "SIM_ERROR_TEXTS", "STATUS_NAMES", "build_library", "check_native_tick",
+           "kernel_applies", "kernel_available", "kernel_or_none", "layout_header", "load_kernel",
            "open_library", "noise_draws",
            "out_size", "sim_error_text", "status_name", "unsupported_reason"]

@@ -23,7 +23,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from vllsa_gym.actuator import stiffness_unchecked
+from vllsa_gym.actuator import reported_stiffness
 from vllsa_gym.envs.trace import TickTrace
 from vllsa_gym.rollout_record import WORLD_BODY, BodyPoses, Geometry, RolloutRecord
 
@@ -33,7 +33,6 @@ ALWAYS_DRAWN = ("foot",)
 """Geoms drawn whatever their group (the foot sphere is a collision geom with no visual twin)."""
 FLOOR_MARGIN = 0.5
 """An unbounded floor plane is drawn as a square of half-width ``model.stat.extent`` + this [m]."""
-_STIFFNESS_X_MARGIN = 0.999  # K(0, x) is evaluated at x <= this × L (the env's clamp, hop_env._stiffness)
 _KINDS = {mujoco.mjtGeom.mjGEOM_BOX: "box", mujoco.mjtGeom.mjGEOM_CAPSULE: "capsule",
           mujoco.mjtGeom.mjGEOM_CYLINDER: "cylinder", mujoco.mjtGeom.mjGEOM_SPHERE: "sphere",
           mujoco.mjtGeom.mjGEOM_PLANE: "plane"}
@@ -150,10 +149,9 @@ def record_from_env(env, *, env_id: str, policy: str, seed: int | None, env_kwar
 def derived_columns(u, trace: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Columns computed from the trace: ``stiffness`` K(0, x) [N·m/rad] and motor currents [A]."""
     spring = u.controller.actuator.params
-    x = np.clip(trace["slider_x"], 0.0, spring.L * _STIFFNESS_X_MARGIN)
-    stiffness = stiffness_unchecked(spring, 0.0, x) if u.vllsa_connected else np.zeros_like(x)
+    x = trace["slider_x"]
     return {
-        "stiffness": np.asarray(stiffness, dtype=float),
+        "stiffness": reported_stiffness(spring, x) if u.vllsa_connected else np.zeros_like(x),
         "current_hip": np.asarray(u.plant.hip_motor.current(trace["tau_hip"]), dtype=float),
         "current_knee": np.asarray(u.plant.knee_motor.current(trace["tau_knee"]), dtype=float),
     }

@@ -62,7 +62,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from vllsa_gym.actuator import torque_unchecked
+from vllsa_gym.actuator import reported_stiffness, torque_unchecked
 from vllsa_gym.envs.batch_plant import BatchLegPlant
 from vllsa_gym.envs.hop_env import FALL_HIP_HEIGHT, CONTROL_DT, BoomHopEnv, InPlaceHopEnv, LegHopEnv
 from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH
@@ -234,7 +234,6 @@ class LegHopVectorEnv(VectorEnv):
         self._settler: _LegEngine | None = None  # settles resets apart from the running episodes
         self._term_names = ref._term_names()
         self._w = ref.weights
-        self._x_stiff_max = ref.params.spring.L * 0.999  # the single env's clamp of x for K(0, x)
         self._stance = tuple(float(a) for a in inverse_kinematics(*ref.controller.gains.r_0, ref.params.leg.L_T,
                                                                    ref.params.leg.L_S))
         self._rows = np.arange(n)
@@ -324,11 +323,8 @@ class LegHopVectorEnv(VectorEnv):
             for key, value in final["info"].items():
                 info[key][rows] = value[rows]
             errors[rows] = final["sim_error"][rows]
-        for name, value in terms.items():
-            info[f"reward_{name}"] = value
         errors[resetting] = ""
-        if (errors != "").any():
-            info["sim_error"], info["_sim_error"] = errors, errors != ""
+        add_step_info(info, terms, errors)
         self._autoreset = terminated | truncated
         return obs, reward, terminated, truncated, info
 
@@ -433,45 +429,13 @@ class LegHopVectorEnv(VectorEnv):
 
     def _obs(self) -> np.ndarray:
         eng = self.engine
-        obs = np.zeros((self.num_envs, OBS_SIZE), dtype=np.float32)  # vllsa_gym.observation's layout, batched
-        m = eng.meas
-        measured = (m[0], m[1], m[2], m[3], m[4], eng.slider_target, m[5], m[6])
-        for col, value in zip(range(N_MEASURED), measured):
-            obs[:, col] = value
-        obs[self._rows, PHASE_OFFSET + self.machine.phase] = 1.0
-        obs[:, TIME_IN_PHASE_INDEX] = self.machine.time_in_phase
-        np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
-        return np.nan_to_num(obs, nan=0.0)
+        return batch_observation(eng.meas, eng.slider_target, self.machine.phase, self.machine.time_in_phase)
 
     def _info(self) -> dict:
         eng, plant = self.engine, self.plant
-        hip_e, knee_e, slider_e = plant.energy
-        x = plant.slider.state.x
-        if self.controller.vllsa_connected:
-            stiffness = self.controller.actuator.stiffness(0.0, np.minimum(np.maximum(x, 0.0), self._x_stiff_max))
-        else:
-            stiffness = np.zeros(self.num_envs)
-        events = np.empty(self.num_envs, dtype=object)
-        lifts = np.empty(self.num_envs, dtype=object)
-        for r in self._rows:
-            events[r] = list(eng.events[r])
-            lifts[r] = list(eng.hop_lifts[r])
-        info = {
-            "time": eng.tick_count * CONTROL_DT,
-            "phase": _PHASE_NAMES[self.machine.phase],
-            "events": events,
-            "hip_height": plant.hip_height.copy(),
-            "foot_height": plant.foot_height.copy(),
-            "contact": plant.foot_in_contact.copy(),
-            "slider_x": x.copy(),
-            "stiffness": np.asarray(stiffness, dtype=float),
-            "power_hip": plant.power[:, 0].copy(), "power_knee": plant.power[:, 1].copy(),
-            "power_slider": plant.power[:, 2].copy(),
-            "energy_hip": np.array(hip_e, dtype=float), "energy_knee": np.array(knee_e, dtype=float),
-            "energy_slider": np.array(slider_e, dtype=float),
-            "hop_lifts": lifts,
-            "arc": eng.arc() - eng.arc_start,
-        }
+        info = batch_info(self.reference, eng.tick_count, self.machine.phase, eng.events, eng.hop_lifts,
+                          plant.hip_height, plant.foot_height, plant.foot_in_contact, plant.slider.state.x,
+                          plant.power.T, plant.energy, eng.arc() - eng.arc_start)
         self._mount_info(info)
         return info
 
@@ -505,6 +469,59 @@ class BoomHopVectorEnv(LegHopVectorEnv):
     def _mount_info(self, info: dict) -> None:
         info["obstacle_cleared"] = self._cleared.copy()
         info["collided"] = self._collided.copy()
+
+
+def batch_observation(sensors, slider_target, phase, time_in_phase) -> np.ndarray:
+    """The single env's observation for a batch, (N, OBS_SIZE) float32 in :mod:`vllsa_gym.observation`'s
+    layout: ``sensors`` the 7 measured arrays (θ_H, θ_K [rad], θ̇_H, θ̇_K [rad/s], slider x [m], hip and
+    knee current [A]), slider targets [m], phases (ints) and times in phase [s], each (N,); clipped to
+    ±OBS_BOUND and NaN → 0 before the cast, as :func:`~vllsa_gym.observation.build_observation`."""
+    n = len(slider_target)
+    values = np.zeros((n, OBS_SIZE))
+    for col, value in zip(range(N_MEASURED), (*sensors[:5], slider_target, *sensors[5:7])):
+        values[:, col] = value
+    values[np.arange(n), PHASE_OFFSET + np.asarray(phase, dtype=int)] = 1.0
+    values[:, TIME_IN_PHASE_INDEX] = time_in_phase
+    values = np.clip(values, -OBS_BOUND, OBS_BOUND)
+    return np.where(np.isnan(values), 0.0, values).astype(np.float32)
+
+
+def batch_info(ref: LegHopEnv, ticks, phase, events, hop_lifts, hip_height, foot_height, contact, slider_x,
+               power, energy, arc) -> dict:
+    """The single env's info for a batch, a dict of arrays (N,): from the tick counts, phases (ints), each
+    row's event and hop-lift lists, hip and foot heights [m], foot contact, slider positions [m], the
+    (hip, knee, slider) powers [W] and energies [J], and the arc run [m]; ``ref`` gives the spring and
+    whether it is connected (``stiffness``)."""
+    n = len(ticks)
+    x = np.array(slider_x, dtype=float)
+    events_column, lifts_column = np.empty(n, dtype=object), np.empty(n, dtype=object)
+    for r in range(n):
+        events_column[r], lifts_column[r] = list(events[r]), list(hop_lifts[r])
+    return {
+        "time": np.asarray(ticks) * CONTROL_DT,
+        "phase": _PHASE_NAMES[np.asarray(phase, dtype=int)],
+        "events": events_column,
+        "hip_height": np.array(hip_height, dtype=float),
+        "foot_height": np.array(foot_height, dtype=float),
+        "contact": np.array(contact, dtype=bool),
+        "slider_x": x,
+        "stiffness": reported_stiffness(ref.params.spring, x) if ref.vllsa_connected else np.zeros(n),
+        "power_hip": np.array(power[0], dtype=float), "power_knee": np.array(power[1], dtype=float),
+        "power_slider": np.array(power[2], dtype=float),
+        "energy_hip": np.array(energy[0], dtype=float), "energy_knee": np.array(energy[1], dtype=float),
+        "energy_slider": np.array(energy[2], dtype=float),
+        "hop_lifts": lifts_column,
+        "arc": np.array(arc, dtype=float),
+    }
+
+
+def add_step_info(info: dict, terms: dict, errors: np.ndarray) -> None:
+    """A step's additions to :func:`batch_info`: ``reward_<term>`` per term, and ``sim_error`` (texts, ""
+    where none) with its mask ``_sim_error`` when a row failed."""
+    for name, value in terms.items():
+        info[f"reward_{name}"] = value
+    if (errors != "").any():
+        info["sim_error"], info["_sim_error"] = errors, errors != ""
 
 
 def check_vector_args(num_envs, nthread, kwargs: dict, sim2real: bool) -> None:

@@ -28,18 +28,15 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from vllsa_gym.actuator import stiffness_unchecked
 from vllsa_gym.envs.hop_env import CONTROL_DT, BoomHopEnv, InPlaceHopEnv, LegHopEnv
-from vllsa_gym.envs.vector_env import (BoomHopVectorEnv, InPlaceHopVectorEnv, LegHopVectorEnv, check_vector_args,
-                                        reset_request)
-from vllsa_gym.envs.native_tick import (CFG, EVENT_WIDTH, MAX_THREADS, MODES, OUT, ST, NativeTicker, kernel_available,
-                                        load_kernel, noise_draws, out_size, sim_error_text, status_name,
-                                        unsupported_reason)
+from vllsa_gym.envs.vector_env import (BoomHopVectorEnv, InPlaceHopVectorEnv, LegHopVectorEnv, add_step_info,
+                                        batch_info, batch_observation, check_vector_args, reset_request)
+from vllsa_gym.envs.native_tick import (CFG, EVENT_WIDTH, MAX_THREADS, MODES, OUT, SIM_ERROR_TEXTS, ST, STATUS_NAMES,
+                                        NativeTicker, check_native_tick, kernel_applies, load_kernel, noise_draws,
+                                        out_size)
 from vllsa_gym.envs.sim2real import Sim2RealOptions
-from vllsa_gym.observation import N_MEASURED, OBS_BOUND, OBS_SIZE, PHASE_OFFSET, TIME_IN_PHASE_INDEX
 from vllsa_gym.phases import Phase
 
-_PHASE_NAMES = np.array([p.name for p in Phase], dtype=object)
 _SENSOR_COLUMNS = ST["MEASURED"] + np.arange(7)  # θ_H, θ_K, θ̇_H, θ̇_K, x, hip and knee currents (measured)
 _STEP, _RESET = MODES.index("STEP"), MODES.index("RESET")
 
@@ -87,7 +84,6 @@ class KernelHopVectorEnv(VectorEnv):
         self.controller = ref.controller
         self._term_names = ref._term_names()
         self._w = ref.weights
-        self._x_stiff_max = ref.params.spring.L * 0.999  # the single env's clamp of x for K(0, x)
         self._boom = ref.plant.idx.yaw_qpos is not None
         self._events: list[list[tuple[int, str]]] = [[] for _ in range(n)]
         self._hop_lifts: list[list[float]] = [[] for _ in range(n)]
@@ -140,12 +136,9 @@ class KernelHopVectorEnv(VectorEnv):
         for name in self._term_names:  # the single env's sum(terms.values()), in its order
             reward = reward + terms[name]
         obs, info = self._obs(), self._info()
-        for name, value in terms.items():
-            info[f"reward_{name}"] = value
-        errors = np.array([sim_error_text(code) for code in st[:, ST["SIM_ERROR"]]], dtype=object)
+        errors = SIM_ERROR_TEXTS[st[:, ST["SIM_ERROR"]].astype(int)]
         errors[resetting] = ""
-        if (errors != "").any():
-            info["sim_error"], info["_sim_error"] = errors, errors != ""
+        add_step_info(info, terms, errors)
         self._autoreset = terminated | truncated
         return obs, reward, terminated, truncated, info
 
@@ -184,7 +177,7 @@ class KernelHopVectorEnv(VectorEnv):
                                      self._modes.ctypes.data, self.num_envs, out.shape[1],
                                      0 if noise is None else noise.shape[1] * noise.shape[2], self._nthread)
         done = out[:, OUT["DONE"]].astype(int)
-        status = np.array([status_name(code) for code in out[:, OUT["STATUS"]]], dtype=object)
+        status = STATUS_NAMES[out[:, OUT["STATUS"]].astype(int)]
         for r, n in draws:
             if status[r].startswith("CONTROLLER"):
                 raise ValueError(f"the controller of sub-environment {r} met a non-finite value "
@@ -221,45 +214,17 @@ class KernelHopVectorEnv(VectorEnv):
 
     def _obs(self) -> np.ndarray:
         st = self.st
-        m = st[:, _SENSOR_COLUMNS]
-        values = np.zeros((self.num_envs, OBS_SIZE))  # vllsa_gym.observation's layout, batched
-        measured = (m[:, 0], m[:, 1], m[:, 2], m[:, 3], m[:, 4], st[:, ST["SLIDER_TARGET"]], m[:, 5], m[:, 6])
-        for col, value in zip(range(N_MEASURED), measured):
-            values[:, col] = value
-        values[np.arange(self.num_envs), PHASE_OFFSET + st[:, ST["PM_PHASE"]].astype(int)] = 1.0
-        values[:, TIME_IN_PHASE_INDEX] = (st[:, ST["PM_TICK"]] - st[:, ST["PM_START"]]) * CONTROL_DT
-        values = np.clip(values, -OBS_BOUND, OBS_BOUND)
-        return np.where(np.isnan(values), 0.0, values).astype(np.float32)
+        return batch_observation(st[:, _SENSOR_COLUMNS].T, st[:, ST["SLIDER_TARGET"]], st[:, ST["PM_PHASE"]],
+                                 (st[:, ST["PM_TICK"]] - st[:, ST["PM_START"]]) * CONTROL_DT)
 
     def _info(self) -> dict:
-        st, out, n = self.st, self.out, self.num_envs
-        x = st[:, ST["SL_X"]].copy()
-        if self.controller.vllsa_connected:
-            stiffness = stiffness_unchecked(self.reference.params.spring, 0.0,
-                                            np.minimum(np.maximum(x, 0.0), self._x_stiff_max))
-        else:
-            stiffness = np.zeros(n)
-        events = np.empty(n, dtype=object)
-        lifts = np.empty(n, dtype=object)
-        for r in range(n):
-            events[r] = list(self._events[r])
-            lifts[r] = list(self._hop_lifts[r])
-        info = {
-            "time": st[:, ST["TICK_COUNT"]] * CONTROL_DT,
-            "phase": _PHASE_NAMES[st[:, ST["PM_PHASE"]].astype(int)],
-            "events": events,
-            "hip_height": out[:, OUT["HIP_HEIGHT"]].copy(),
-            "foot_height": out[:, OUT["FOOT_HEIGHT"]].copy(),
-            "contact": out[:, OUT["CONTACT"]] != 0.0,
-            "slider_x": x,
-            "stiffness": np.asarray(stiffness, dtype=float),
-            "power_hip": st[:, ST["POWER_HIP"]].copy(), "power_knee": st[:, ST["POWER_KNEE"]].copy(),
-            "power_slider": st[:, ST["SL_POWER"]].copy(),
-            "energy_hip": st[:, ST["HIP_ENERGY"]].copy(), "energy_knee": st[:, ST["KNEE_ENERGY"]].copy(),
-            "energy_slider": st[:, ST["SL_ENERGY"]].copy(),
-            "hop_lifts": lifts,
-            "arc": out[:, OUT["ARC"]] - self.cfg[:, CFG["ARC_START"]],
-        }
+        st, out = self.st, self.out
+        info = batch_info(self.reference, st[:, ST["TICK_COUNT"]], st[:, ST["PM_PHASE"]], self._events,
+                          self._hop_lifts, out[:, OUT["HIP_HEIGHT"]], out[:, OUT["FOOT_HEIGHT"]],
+                          out[:, OUT["CONTACT"]] != 0.0, st[:, ST["SL_X"]],
+                          (st[:, ST["POWER_HIP"]], st[:, ST["POWER_KNEE"]], st[:, ST["SL_POWER"]]),
+                          (st[:, ST["HIP_ENERGY"]], st[:, ST["KNEE_ENERGY"]], st[:, ST["SL_ENERGY"]]),
+                          out[:, OUT["ARC"]] - self.cfg[:, CFG["ARC_START"]])
         if self._boom:
             info["obstacle_cleared"] = st[:, ST["CLEARED"]] != 0.0
             info["collided"] = st[:, ST["COLLIDED"]] != 0.0
@@ -280,14 +245,11 @@ class KernelBoomHopVectorEnv(KernelHopVectorEnv):
 
 def _vector_env(kernel_class: type[KernelHopVectorEnv], numpy_class: type[LegHopVectorEnv], num_envs: int,
                 nthread: int, native_tick: bool | None, kwargs: dict) -> VectorEnv:
-    if native_tick not in (None, True, False):
-        raise ValueError(f"native_tick={native_tick!r} is not valid; valid: None (where it applies), True or False")
-    if native_tick is not False:
-        reason = unsupported_reason(kwargs.get("sim2real") or Sim2RealOptions())
-        if reason and native_tick:
-            raise ValueError(f"native_tick=True is not valid with {reason}; valid: native_tick=None or False")
-        if not reason and not kwargs.get("record_ticks") and kernel_available(native_tick):
-            return kernel_class(num_envs, nthread, **kwargs)  # (record_ticks: the numpy env's error)
+    check_native_tick(native_tick)
+    sim2real = kwargs.get("sim2real") or Sim2RealOptions()
+    # record_ticks: no vector env has it; the numpy env's constructor names the error
+    if not kwargs.get("record_ticks") and kernel_applies(sim2real, native_tick):
+        return kernel_class(num_envs, nthread, **kwargs)
     return numpy_class(num_envs, nthread, native_tick=native_tick, **kwargs)
 
 

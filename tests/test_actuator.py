@@ -120,3 +120,16 @@ def test_slider_position_inverts_stiffness():
 def test_bad_input_names_value_and_range(call, match):
     with pytest.raises(ValueError, match=match):
         call(VLLSA())
+
+
+def test_reported_stiffness_clamps_x_and_agrees_for_floats_and_arrays():
+    from vllsa_gym.actuator import REPORTED_X_MARGIN, reported_stiffness, stiffness_unchecked
+    from vllsa_gym.params import VLLSAParams
+
+    p = VLLSAParams()
+    xs = np.array([-0.01, 0.0, 0.035, 0.07, p.L, 2 * p.L])
+    arr = reported_stiffness(p, xs)
+    assert [reported_stiffness(p, float(x)) for x in xs] == arr.tolist()
+    assert arr[0] == arr[1] == stiffness_unchecked(p, 0.0, 0.0)  # below the travel: x = 0
+    assert arr[4] == arr[5] == stiffness_unchecked(p, 0.0, p.L * REPORTED_X_MARGIN)  # at the tip: finite
+    assert np.all(np.isfinite(arr)) and np.all(np.diff(arr) >= 0)

@@ -57,6 +57,19 @@ def stiffness_unchecked(p: VLLSAParams, q, x):
     return _gain(p) * (c * c - s * s) / D
 
 
+REPORTED_X_MARGIN = 0.999
+"""The stiffness the envs and records report is K(0, x) at x clamped to [0, this × L] (eq. 2 diverges at x = L)."""
+
+
+def reported_stiffness(p: VLLSAParams, x):
+    """K(0, x) [N·m/rad] at slider position(s) x [m] clamped to [0, REPORTED_X_MARGIN·L]: the ``stiffness``
+    of the envs' info and of rollout records; a float for a float, an array for an array."""
+    high = p.L * REPORTED_X_MARGIN
+    if isinstance(x, float):
+        return float(stiffness_unchecked(p, 0.0, min(max(x, 0.0), high)))
+    return np.asarray(stiffness_unchecked(p, 0.0, np.minimum(np.maximum(x, 0.0), high)), dtype=float)
+
+
 def slider_force_unchecked(p: VLLSAParams, q, x):
     """F(q, x) of eq. 3 [N], no input checks; negative pushes the slider to lower x."""
     u, D = _shape_terms(p, x)

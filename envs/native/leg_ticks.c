@@ -222,16 +222,12 @@ static void plant_tick(const mjModel *m, mjData *d, const double *cfg, double *s
   const int hip_qpos = (int)cfg[CFG_HIP_QPOS], hip_qvel = (int)cfg[CFG_HIP_QVEL];
   tau_hip = motor_saturate(tau_hip, cfg[CFG_HIP_MOTOR + M_PEAK]);
   tau_knee = motor_saturate(tau_knee, cfg[CFG_KNEE_MOTOR + M_PEAK]);
-  /* LegPlant.deflection: the plant's nominal θ0, i, q_max */
+  /* LegPlant.deflection (the plant's nominal θ0, i, q_max), for the slider and then the spring torque */
   double q = (d->qpos[knee_qpos] - cfg[CFG_P_THETA0]) / cfg[CFG_P_I];
   q = q < 0.0 ? 0.0 : (q > cfg[CFG_P_Q_MAX] ? cfg[CFG_P_Q_MAX] : q);
   slider_step(cfg, st, dt, slider_target, q);
   double tau_vllsa = 0.0;
-  if (cfg[CFG_P_CONNECTED] != 0.0) {
-    q = (d->qpos[knee_qpos] - cfg[CFG_P_THETA0]) / cfg[CFG_P_I];
-    q = q < 0.0 ? 0.0 : (q > cfg[CFG_P_Q_MAX] ? cfg[CFG_P_Q_MAX] : q);
-    tau_vllsa = spring_torque(cfg + CFG_P_GAIN, q, st[ST_SL_X]) / cfg[CFG_P_I];
-  }
+  if (cfg[CFG_P_CONNECTED] != 0.0) tau_vllsa = spring_torque(cfg + CFG_P_GAIN, q, st[ST_SL_X]) / cfg[CFG_P_I];
   st[ST_TAU_VLLSA] = tau_vllsa;
   d->qfrc_applied[knee_qvel] = tau_vllsa;
   d->ctrl[(int)cfg[CFG_HIP_ACTUATOR]] = tau_hip;
@@ -294,8 +290,8 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
   double fd = s_t + s_s, fh = c_t + c_s;
   double fd_dot = j00 * dtheta_H - c_s * dtheta_K, fh_dot = j10 * dtheta_H + s_s * dtheta_K;
   if (!isfinite(fh + fh_dot + theta_K)) return STATUS_CONTROLLER_INPUT;
-  double saved[ST_SIZE];
-  memcpy(saved, st, sizeof saved);
+  double saved[N_MACHINE]; /* the machine's slots: the only state changed before the torque check */
+  memcpy(saved, st + ST_PM_TICK, sizeof saved);
   out[OUT_NEW_PHASE] = -1.0;
   int changed = machine_update(cfg, st, out, fh, fh_dot, theta_K, ready);
   /* HopController.vllsa_knee_torque: the controller's nominal spring */
@@ -318,7 +314,7 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
   double tau_hip = j00 * F_d + j10 * F_h;
   double tau_kn = j01 * F_d + j11 * F_h - tau_est;
   if (!isfinite(tau_hip + tau_kn)) {
-    memcpy(st, saved, sizeof saved);
+    memcpy(st + ST_PM_TICK, saved, sizeof saved);
     return STATUS_CONTROLLER_OUTPUT;
   }
   double peak_h = cfg[CFG_C_PEAK_HIP], peak_k = cfg[CFG_C_PEAK_KNEE];
