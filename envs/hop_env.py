@@ -72,6 +72,7 @@ as in-place.
 | ``knee_reading`` | None: ``params.leg``'s, ``"offset"`` | how the paper's knee angle is read: ``"offset"`` θ_K = flexion − 27.27° (Table I's 110° stop at Fig. 6's h_r), ``"flexion"`` θ_K = flexion (the reading before); sets ``params.leg.knee_offset`` (docs/model.md, "The knee-angle reading") |
 | ``joint_motor`` | None | overrides of both joint drives' :class:`~vllsa_gym.params.JointMotorParams` fields, e.g. ``{"V_bus": 24.0}`` (the bus voltage, default 48 V) or ``{"omega_nl": 17.7}`` [SI] (docs/model.md, "Joint motors") |
 | ``phase_detector`` | None | overrides of :class:`~vllsa_gym.phases.PhaseDetectorParams` fields, e.g. ``{"retraction_timeout": 0.375}`` [s] |
+| ``gait`` | ``"default"``: ``"forward"`` on the boom, None in place | the boom's forward gait, :mod:`vllsa_gym.forward_gait` (foot placement, the stance's no-slip path, the obstacle hop's take-off window); None: Fig. 7's set-points alone (BoomHop only) |
 | ``obstacle_height`` | None: the paper's 0.24 m | the boom's obstacle height [m], in (0, 1] m (BoomHop only); the bench's obstacle sweep varies it |
 | ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad] in the paper's reading; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); with ``knee_reading="flexion"``, ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
 | ``record_ticks`` | False | keep a per-tick trace, :meth:`LegHopEnv.rollout` |
@@ -97,12 +98,14 @@ from gymnasium import spaces
 from vllsa_gym.actions import DEFAULT_N_LEVELS, DEFAULT_VMC_RESIDUAL
 from vllsa_gym.actuator import reported_stiffness
 from vllsa_gym.envs.action_modes import ActionAdapter
-from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, check_obstacle_height, check_range
+from vllsa_gym.envs.models import (BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, OBSTACLE_HEIGHT, check_obstacle_height,
+                                   check_range)
 from vllsa_gym.envs.mujoco_attributes import MujocoAttributes
 from vllsa_gym.envs.native_tick import ENV_STATE_FIELDS, N_PENDING, check_native_tick, kernel_or_none
 from vllsa_gym.envs.plant import SENSOR_COUNT, LegPlant, Sensors
 from vllsa_gym.envs.sim2real import DelayLine, ModelRandomizer, Sim2RealOptions, sample_params
 from vllsa_gym.envs.trace import TickTrace
+from vllsa_gym.forward_gait import GAITS, ForwardGait, check_gait
 from vllsa_gym.hop_controller import HopController
 from vllsa_gym.kinematics import inverse_kinematics
 from vllsa_gym.leg_loop import LegLoop
@@ -115,6 +118,8 @@ CONTROL_DT = 1e-3  # control tick [s], the CAN rate of the paper's leg
 FALL_HIP_HEIGHT = 0.2  # boom: hip below this height [m] counts as a fall
 _ARC_LAST, _COLLIDED, _CLEARED, _SENSORS = 0, 1, 2, 3  # slots of LegHopEnv.state (native_tick.ENV_STATE_FIELDS)
 _MEASURED = _SENSORS + SENSOR_COUNT
+DEFAULT_GAIT = "default"
+"""``gait=`` of the mount's default: the forward gait on the boom, none in place."""
 assert [name for name, _ in ENV_STATE_FIELDS] == ["arc_last", "collided", "cleared", "sensors", "measured"]
 
 
@@ -138,6 +143,7 @@ class LegHopEnv(MujocoAttributes, gym.Env):
     gains_name = "in_place"
     default_n_hops = 1
     default_max_time = 3.0
+    default_gait = None
 
     def __init__(self, action_mode: str = "binary", n_levels: int = DEFAULT_N_LEVELS,
                  vmc_residual: float = DEFAULT_VMC_RESIDUAL,
@@ -149,7 +155,8 @@ class LegHopEnv(MujocoAttributes, gym.Env):
                  params: RobotParams | None = None, knee_range: tuple[float, float] | None = None,
                  knee_reading: str | None = None, joint_motor: dict | None = None,
                  phase_detector: dict | None = None, obstacle_height: float | None = None,
-                 record_ticks: bool = False, native_tick: bool | None = None, render_mode: str | None = None,
+                 gait: str | None = DEFAULT_GAIT, record_ticks: bool = False, native_tick: bool | None = None,
+                 render_mode: str | None = None,
                  width: int = 640, height: int = 480, **unknown):
         if unknown:
             valid = sorted(p for p in inspect.signature(LegHopEnv.__init__).parameters if p not in ("self", "unknown"))
@@ -192,11 +199,19 @@ class LegHopEnv(MujocoAttributes, gym.Env):
 
         if obstacle_height is not None:
             check_obstacle_height(self.mount, obstacle_height)
+        self.gait = self.default_gait if gait == DEFAULT_GAIT else check_gait(gait)
+        if self.gait is not None and self.mount != "boom":
+            raise ValueError(f"gait={gait!r} is not valid for {type(self).__name__}; valid: None (the gaits "
+                             f"{list(GAITS)} are the boom's)")
         self.plant = LegPlant(self.mount, self.params, self.vllsa_connected, CONTROL_DT, obstacle_height)
         gains = replace(gain_set(self.gains_name), h_0=initial_crouch_depth(self.params.leg))
         self.controller = HopController(gains, self.params, n_hops=self.n_hops,
                                         vllsa_connected=self.vllsa_connected, dt=CONTROL_DT, detector=detector)
-        self.loop = LegLoop(self.controller, self.params.slider.tolerance, self.decimation, self.settle_ticks)
+        forward = None if self.gait is None else ForwardGait(
+            gains, self.params.leg, self.plant.foot_radius, OBSTACLE_ARC, OBSTACLE_DEPTH,
+            OBSTACLE_HEIGHT if obstacle_height is None else obstacle_height, self.n_hops, CONTROL_DT)
+        self.loop = LegLoop(self.controller, self.params.slider.tolerance, self.decimation, self.settle_ticks,
+                            forward)
         self.actions = ActionAdapter(action_mode, self.controller.x_low, self.controller.x_high, n_levels, vmc_residual)
         self.action_mode = action_mode
         self.action_space = self.actions.space
@@ -462,6 +477,7 @@ class BoomHopEnv(LegHopEnv):
     gains_name = "boom"
     default_n_hops = 3
     default_max_time = 6.0
+    default_gait = "forward"
     fall_hip_height = FALL_HIP_HEIGHT
 
     def _term_names(self) -> tuple[str, ...]:

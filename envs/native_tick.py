@@ -33,7 +33,7 @@ import dataclasses
 
 import numpy as np
 
-from vllsa_gym import leg_loop, phases
+from vllsa_gym import forward_gait, leg_loop, phases
 from vllsa_gym.envs import plant as leg_plant
 from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH
 from vllsa_gym.envs.native_library import SOURCE, kernel_available, load_kernel  # noqa: F401  (SOURCE: re-exported)
@@ -67,6 +67,9 @@ _CFG = (  # constants of an episode: (name, size)
     ("TD_RATE", 1), ("ARM_RATE", 1), ("SETTLE_RATE", 1), ("H0_LOW", 1), ("H0_HIGH", 1), ("CONTINUOUS_HOPS", 1),
     ("N_HOPS", 1), ("TIMEOUT", _N_PHASES), ("TARGETS", 2 * _N_PHASES), ("KP", 2 * _N_PHASES),
     ("KD", 2 * _N_PHASES), ("CONTACT", _N_PHASES),
+    # the forward gait (vllsa_gym.forward_gait.ForwardGait; GAIT 0: none)
+    ("GAIT", 1), ("GT_DT", 1), ("GT_G", 1), ("GT_H_E", 1), ("GT_D_E", 1), ("GT_D_R", 1), ("GT_D_0", 1),
+    ("GT_FOOT_RADIUS", 1), ("GT_REACH", 1), ("GT_NEAR", 1), ("GT_CENTRE", 1), ("GT_OBSTACLE_HOP", 1),
     # the env
     ("TOLERANCE", 1), ("CMD_LATENCY", 1), ("FB_LATENCY", 1), ("MAX_TICKS", 1), ("W_LIFT", 1),
     ("BOOM", 1), ("BOOM_RADIUS", 1), ("YAW_QPOS", 1), ("OBSTACLE_GEOM", 1), ("ARC_START", 1), ("CLEAR_ARC", 1),
@@ -98,6 +101,7 @@ def _delay_block(prefix: str, width: int) -> tuple:
 _BLOCKS = {  # state blocks bound to the Python objects: name -> (C slots, the object of a LegHopEnv)
     "machine": (_block("PM_", phases.STATE_FIELDS), lambda env: env.controller.machine),
     "loop": (_block("LOOP_", leg_loop.STATE_FIELDS), lambda env: env.loop),
+    "gait": (_block("GT_", forward_gait.STATE_FIELDS), lambda env: env.loop.gait),  # None: no gait, zeros
     "plant": (_block("", leg_plant.STATE_FIELDS), lambda env: env.plant),
     "env": (_block("", ENV_STATE_FIELDS), lambda env: env),
     "command_delay": (_delay_block("CMD", 2), lambda env: env.command_delay),
@@ -214,12 +218,15 @@ class NativeTicker:
         """Bind the env's objects to their blocks of :attr:`st` (their current state is copied in once)."""
         for name, (_, owner_of) in _BLOCKS.items():
             at, size = BLOCKS[name]
-            owner_of(self.env).bind_state(self.st[at:at + size])
+            owner = owner_of(self.env)
+            if owner is not None:  # an env without a gait leaves the gait's block at zeros
+                owner.bind_state(self.st[at:at + size])
         self._owner = self.st if self.st.base is None else self.st.base
 
     def _bound(self) -> bool:
         owner = self._owner
-        return all(owner_of(self.env).state.base is owner for _, owner_of in _BLOCKS.values())
+        return all(obj is None or obj.state.base is owner
+                   for obj in (owner_of(self.env) for _, owner_of in _BLOCKS.values()))
 
     # -- packing -------------------------------------------------------------
     def configure(self) -> None:
@@ -272,6 +279,12 @@ class NativeTicker:
         put("KP", np.ravel(machine.kp_t))
         put("KD", np.ravel(machine.kd_t))
         put("CONTACT", machine.contact_t)
+        gait = env.loop.gait
+        put("GAIT", gait is not None)
+        if gait is not None:
+            for name in ("dt", "g", "h_e", "d_e", "d_r", "d_0", "foot_radius", "reach", "near", "centre",
+                         "obstacle_hop"):
+                put(f"GT_{name.upper()}", getattr(gait, name))
         put("TOLERANCE", env.loop.tolerance)
         put("CMD_LATENCY", env.sim2real.command_latency)
         put("FB_LATENCY", env.sim2real.feedback_latency)

@@ -57,7 +57,8 @@ def internal_state(env):
     kernel path keeps in its arrays, and the slider drive, meters, MuJoCo data, generator)."""
     plant, machine = env.plant, env.controller.machine
     delays = [d.state[:DelayLine.state_size(d.ticks, d.width)].tolist() for d in (env.command_delay, env.feedback_delay)]
-    return (machine.state.tolist(), env.loop.state.tolist(), plant.state.tolist(), env.state.tolist(), delays,
+    gait = None if env.loop.gait is None else env.loop.gait.state.tolist()
+    return (machine.state.tolist(), env.loop.state.tolist(), gait, plant.state.tolist(), env.state.tolist(), delays,
             dataclasses.astuple(plant.slider.state), plant.slider.power, plant.slider.speed, plant.energy,
             plant.hip_meter.last_power, plant.knee_meter.last_power, plant.slider.meter.last_power,
             list(env.loop.hop_lifts), list(env.loop.events), list(machine.events),
@@ -107,11 +108,25 @@ def test_kernel_draws_the_noise_the_python_tick_draws():
 
 @pytest.mark.slow
 def test_kernel_equals_the_python_tick_over_whole_hops():
-    log = assert_same(BOOM, steps=150, **RETRACT, action_mode="binary", decimation=7)
+    log = assert_same(BOOM, steps=150, **RETRACT, action_mode="binary", decimation=7, gait=None)
     lifts = log[-1][-1]["hop_lifts"]
     assert len(lifts) >= 2 and min(lifts) > 0.05  # landings, with their lifts, went through the kernel
     log = assert_same(INPLACE, steps=100, action_mode="levels", decimation=33)
     assert any(entry[2] for entry in log if len(entry) == 5)  # the last hop settled: terminated
+
+
+def test_kernel_equals_the_python_tick_in_the_forward_gait():
+    # the gait's placement, no-slip path and plan (its state block is compared too), over lift-offs and
+    # touchdowns of several episodes, the obstacle hop included
+    runs = []
+    for native in (False, True):
+        env = make(BOOM, native, action_mode="binary", decimation=11, gait="forward", n_hops=3)
+        runs.append((episode_log(env, 3, 300), internal_state(env)))
+    (log_py, state_py), (log_c, state_c) = runs
+    assert log_py == log_c and state_py == state_c
+    events = [event for entry in log_py for event in entry[-1]["events"]]
+    assert sum(phase == "RETRACTION" for _, phase in events) >= 4  # lift-offs (plans) in the compared run
+    assert sum(phase == "LANDING" for _, phase in events) >= 2  # touchdowns (no-slip paths)
 
 
 def test_kernel_equals_the_python_tick_without_settling():

@@ -18,6 +18,9 @@ mirrors it.  Around :class:`~vllsa_gym.hop_controller.HopController` it holds:
   (The paper's VS robot, Sec. V: "in the air, the robot waits for the change to
   low stiffness to ease the leg retraction".  A target decided before h_e was
   reached is the extension's stiffness, not the retraction's; see docs/model.md.)
+* the gait (optional, :class:`~vllsa_gym.forward_gait.ForwardGait`, the boom's): its Δd on the forward
+  set-point of the phase the tick starts in (added to the decision's, as the decision's offsets are), and the
+  phase events it plans on, with the foot state the controller measured at that tick;
 * the bookkeeping: the tick count since the reset, the phase events as
   (tick, phase name), and per hop the foot's highest point in EXTENSION,
   RETRACTION and EXTEND_BACK (where the caller knows the foot height: the
@@ -37,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 
 from vllsa_gym.actions import Targets, phase_offset
+from vllsa_gym.forward_gait import ForwardGait
 from vllsa_gym.hop_controller import HopController, TickOutput
 from vllsa_gym.phases import Phase
 
@@ -57,9 +61,11 @@ class LegLoop:
         tolerance: the slider counts as at its target within this distance [m] (the ready rule).
         decimation: control ticks per policy decision (≥ 1).
         settle_ticks: stance ticks after the reset before the jump command (≥ 0).
+        gait: the forward gait that places the foot (None: the phase machine's set-points only).
     """
 
-    def __init__(self, controller: HopController, tolerance: float, decimation: int = 1, settle_ticks: int = 0):
+    def __init__(self, controller: HopController, tolerance: float, decimation: int = 1, settle_ticks: int = 0,
+                 gait: ForwardGait | None = None):
         if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
             raise ValueError(f"decimation={decimation!r} is not valid; valid: an integer >= 1")
         if isinstance(settle_ticks, bool) or not isinstance(settle_ticks, int) or settle_ticks < 0:
@@ -68,6 +74,7 @@ class LegLoop:
         self.tolerance = float(tolerance)
         self.decimation = decimation
         self.settle_ticks = settle_ticks
+        self.gait = gait
         self.state = np.zeros(len(STATE_FIELDS))
         self.reset(controller.x_high)
 
@@ -81,6 +88,8 @@ class LegLoop:
         """A new experiment: the controller back in its initial stance, the slider target [m] as the
         standing decision (decided), tick 0, no jump yet, events and lifts cleared."""
         self.controller.reset()
+        if self.gait is not None:
+            self.gait.reset()
         self.state[:] = 0.0
         self.state[_DECIDED] = 1.0
         self.state[_TARGET] = slider_target
@@ -124,6 +133,8 @@ class LegLoop:
         """The jump command (INITIAL → EXTENSION); the decision schedule starts at this tick."""
         self.controller.command_jump()
         self.jump_tick = self.tick
+        if self.gait is not None:
+            self.gait.on_jump(self.jump_tick)
 
     @property
     def decision_due(self) -> bool:
@@ -149,11 +160,22 @@ class LegLoop:
     def control(self, theta_H: float, theta_K: float, dtheta_H: float, dtheta_K: float,
                 slider_x: float) -> TickOutput:
         """The controller's tick on the measured joints [rad, rad/s] and slider [m], with the decision's
-        target offset of the current phase and the ready rule; returns the torques."""
+        target offset of the current phase (plus the gait's) and the ready rule; returns the torques.  A phase
+        change of this tick goes to the gait with the foot state the controller measured."""
         ctl = self.controller
-        _, _, _, dh_extend, dh_retract, dd, _ = self.state.tolist()
-        offset = phase_offset(ctl.phase, dd, dh_extend, dh_retract)
-        return ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), offset)
+        tick, _, _, dh_extend, dh_retract, dd, _ = self.state.tolist()
+        machine, gait = ctl.machine, self.gait
+        phase = machine.phase
+        off_d, off_h = phase_offset(phase, dd, dh_extend, dh_retract)
+        if gait is None:
+            return ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), (off_d, off_h))
+        off_d = off_d + gait.offset(phase, tick)
+        out = ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), (off_d, off_h))
+        entered = machine.phase
+        if entered != phase:
+            s = ctl.vmc.foot_state_single(theta_H, theta_K, dtheta_H, dtheta_K)
+            gait.on_phase(entered, tick, s.d, s.h, s.d_dot, s.h_dot)
+        return out
 
     def finish_tick(self, foot_height: float | None = None) -> float | None:
         """After the leg moved: count the tick, log the phase events, keep the hop's highest foot point

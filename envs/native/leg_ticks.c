@@ -4,7 +4,8 @@
    (vllsa_gym.envs.hop_env) on its MjModel / MjData, with the same arithmetic,
    in the same order, as the Python tick it replaces:
 
-     LegHopEnv._tick  ->  LegLoop.control (the ready rule, the phase's target offset)
+     LegHopEnv._tick  ->  LegLoop.control (the ready rule, the phase's target offset, the forward gait's
+                          offset and phase events: ForwardGait.offset, on_phase)
                       ->  HopController.tick (VirtualModelController.foot_state_single,
                           HopPhaseMachine._update_single, vllsa_knee_torque, torques_single)
                       ->  command DelayLine  ->  LegPlant.tick (JointMotor, SliderDrive.step,
@@ -235,6 +236,89 @@ static void record_event(double *st, double *out, int phase) {
   out[OUT_N_EVENTS] = n + 1;
 }
 
+/* -- the forward gait (vllsa_gym.forward_gait; its functions of the same names) -------------------- */
+static double no_slip_path(double d_td, double d_e, double v, double t) {
+  double d = d_td - v * t;
+  double lo = d_e <= d_td ? d_e : d_td, hi = d_e <= d_td ? d_td : d_e;
+  return d < lo ? lo : (d > hi ? hi : d);
+}
+
+static double placement(double v_hat, double v_star, double t_st, double h_e, double g) {
+  return v_hat * t_st / 2.0 + h_e / (g * t_st) * (v_hat - v_star);
+}
+
+static double flight_time(double z0, double vz, double z_land, double g) {
+  double disc = vz * vz + 2.0 * g * (z0 - z_land);
+  if (disc < 0.0) return vz / g;
+  return (vz + sqrt(disc)) / g;
+}
+
+static double plan_speed(double x_td, double v_hat, double t_st, double t_fl, double vz, int hops_left,
+                         double d_foot, double centre, double g) {
+  double a = x_td + v_hat * t_st / 2.0;
+  double b = t_st / 2.0 + (double)(hops_left - 1) * (t_fl + t_st);
+  return py_max((centre - d_foot - a) / (b + vz / g), 0.0);
+}
+
+/* ForwardGait.offset: the gait's Δd in the phase the tick starts in, at the loop's tick count. */
+static double gait_offset(const double *cfg, const double *st, int phase) {
+  if (phase == PHASE_EXTEND_BACK && st[ST_GT_LIFT_OFFS] > 0.0) return st[ST_GT_D_PLACE] - cfg[CFG_GT_D_E];
+  if ((phase == PHASE_LANDING || phase == PHASE_EXTENSION) && st[ST_GT_IN_STANCE] != 0.0) {
+    double t = (st[ST_LOOP_TICK] - st[ST_GT_STANCE_START]) * cfg[CFG_GT_DT];
+    double v = 0.5 * (st[ST_GT_V_HAT] + st[ST_GT_V_STAR]);
+    return no_slip_path(st[ST_GT_D_TD], cfg[CFG_GT_D_E], v, t) - cfg[CFG_GT_D_E];
+  }
+  return 0.0;
+}
+
+/* ForwardGait._lift_off: the stance's sweep and speed, the plan, the next placement. */
+static void gait_lift_off(const double *cfg, double *st, double d, double h, double h_dot) {
+  double tick = st[ST_LOOP_TICK], g = cfg[CFG_GT_G], r = cfg[CFG_GT_FOOT_RADIUS];
+  double t_st = (tick - st[ST_GT_STANCE_START]) * cfg[CFG_GT_DT];
+  double sweep = st[ST_GT_D_TD] - d;
+  double v_hat = sweep / t_st;
+  double lift_offs = st[ST_GT_LIFT_OFFS] + 1.0;
+  double z0 = h + r;
+  double x_lo = st[ST_GT_X_HAT] + sweep;
+  int hops_left = (int)cfg[CFG_GT_OBSTACLE_HOP] - (int)lift_offs;
+  double t_fl = flight_time(z0, h_dot, cfg[CFG_GT_H_E] + r, g);
+  double x_td = x_lo + v_hat * t_fl;
+  double v_star = 0.0;
+  if (hops_left > 0)
+    v_star = plan_speed(x_td, v_hat, t_st, t_fl, h_dot, hops_left, cfg[CFG_GT_D_R], cfg[CFG_GT_CENTRE], g);
+  double d_place = placement(v_hat, v_star, t_st, cfg[CFG_GT_H_E], g);
+  double reach = cfg[CFG_GT_REACH], near = cfg[CFG_GT_NEAR], top = reach;
+  if (x_td < near && near - r - x_td < top) top = near - r - x_td;
+  d_place = d_place > top ? top : d_place;
+  d_place = d_place < -reach ? -reach : d_place;
+  st[ST_GT_LIFT_OFFS] = lift_offs;
+  st[ST_GT_IN_STANCE] = 0.0;
+  st[ST_GT_T_ST] = t_st;
+  st[ST_GT_V_HAT] = v_hat;
+  st[ST_GT_V_STAR] = v_star;
+  st[ST_GT_D_PLACE] = d_place;
+  st[ST_GT_X_HAT] = x_lo;
+  st[ST_GT_LO_TICK] = tick;
+  st[ST_GT_Z0] = z0;
+  st[ST_GT_VZ] = h_dot;
+}
+
+/* ForwardGait.on_phase: the machine entered phase this tick, the foot at (d, h) moving at (d_dot, h_dot). */
+static void gait_on_phase(const double *cfg, double *st, int phase, double d, double h, double h_dot) {
+  if (phase == PHASE_LANDING) {
+    double tick = st[ST_LOOP_TICK];
+    if (st[ST_GT_LIFT_OFFS] > 0.0)
+      st[ST_GT_X_HAT] = st[ST_GT_X_HAT] + st[ST_GT_V_HAT] * ((tick - st[ST_GT_LO_TICK]) * cfg[CFG_GT_DT]);
+    st[ST_GT_STANCE_START] = tick;
+    st[ST_GT_D_TD] = d;
+    st[ST_GT_IN_STANCE] = 1.0;
+  } else if (phase == PHASE_RETRACTION) {
+    gait_lift_off(cfg, st, d, h, h_dot);
+  } else if (phase == PHASE_STANCE) {
+    st[ST_GT_IN_STANCE] = 0.0;
+  }
+}
+
 /* HopPhaseMachine.command_jump: INITIAL -> EXTENSION, its event logged by the next tick. */
 static void command_jump(const double *cfg, double *st, double *out) {
   if ((int)st[ST_PM_PHASE] != PHASE_INITIAL) return;
@@ -317,6 +401,7 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
     off_d = st[ST_LOOP_DD];
     off_h = phase == PHASE_RETRACTION ? st[ST_LOOP_DH_RETRACT] : st[ST_LOOP_DH_EXTEND];
   }
+  if (cfg[CFG_GAIT] != 0.0) off_d = off_d + gait_offset(cfg, st, phase);
   int ready = st[ST_LOOP_DECIDED] != 0.0 && fabs(slider_x - st[ST_LOOP_SLIDER_TARGET]) <= cfg[CFG_TOLERANCE];
   /* VirtualModelController.foot_state_single */
   if (!isfinite(theta_H + theta_K + dtheta_H + dtheta_K)) return STATUS_CONTROLLER_INPUT;
@@ -358,6 +443,7 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
   double peak_h = cfg[CFG_C_PEAK_HIP], peak_k = cfg[CFG_C_PEAK_KNEE];
   tau_hip = tau_hip > peak_h ? peak_h : (tau_hip < -peak_h ? -peak_h : tau_hip);
   tau_kn = tau_kn > peak_k ? peak_k : (tau_kn < -peak_k ? -peak_k : tau_kn);
+  if (changed && cfg[CFG_GAIT] != 0.0) gait_on_phase(cfg, st, p, fd, fh, fh_dot); /* LegLoop.control */
   /* command delay, plant, feedback delay */
   double command[2] = {tau_hip, tau_kn};
   delay_push(st + ST_CMD_BUFFER, 2, (int)cfg[CFG_CMD_LATENCY], st + ST_CMD_START, st + ST_CMD_COUNT, command);
@@ -456,6 +542,10 @@ VLLSA_API int vllsa_leg_ticks(const mjModel *m, mjData *d, const double *cfg, do
   if (mode == MODE_RESET && out[OUT_STATUS] == STATUS_OK) {
     out[OUT_N_EVENTS] = 0.0;
     command_jump(cfg, st, out);
+    if (cfg[CFG_GAIT] != 0.0) { /* LegLoop.command_jump: ForwardGait.on_jump */
+      st[ST_GT_STANCE_START] = st[ST_LOOP_TICK];
+      st[ST_GT_D_TD] = cfg[CFG_GT_D_0];
+    }
     if (cfg[CFG_BOOM] != 0.0) st[ST_ARC_LAST] = arc(cfg, d);
   }
   out[OUT_DONE] = done;
