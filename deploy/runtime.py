@@ -67,6 +67,7 @@ from vllsa_gym.deploy.safety import (
 )
 from vllsa_gym.deploy.timing import NS_PER_S, NS_PER_US, Clock, RealtimeClock, TimingStats
 from vllsa_gym.hop_controller import HopController
+from vllsa_gym.forward_gait import Course, ForwardGait
 from vllsa_gym.leg_loop import LegLoop
 from vllsa_gym.observation import build_observation
 from vllsa_gym.params import RobotParams
@@ -147,6 +148,9 @@ class RuntimeConfig:
     """Controller session 1-255; None draws one at random."""
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     """Safety limits and watchdog settings."""
+    gait: Course | None = None
+    """The boom's forward gait over this course (:class:`~vllsa_gym.forward_gait.ForwardGait`, the env's
+    ``gait="forward"``; the obstacle hop is the ``n_hops``-th); None: the gain set's set-points only."""
 
     def __post_init__(self) -> None:
         for name in ("settle_time", "max_time", "startup_timeout", "listen_time", "fault_hold_time"):
@@ -157,6 +161,8 @@ class RuntimeConfig:
             value = getattr(self, name)
             if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
                 raise ValueError(f"{name} = {value!r}; valid: an integer >= 1")
+        if self.gait is not None and not isinstance(self.gait, Course):
+            raise ValueError(f"gait = {self.gait!r}; valid: None or a vllsa_gym.forward_gait.Course")
         sid = self.session_id
         if sid is not None and not (isinstance(sid, int) and SESSION_ID_MIN <= sid <= SESSION_ID_MAX):
             raise ValueError(f"session_id = {sid!r}; valid: an integer {SESSION_ID_MIN}-{SESSION_ID_MAX} or None")
@@ -237,8 +243,10 @@ class DeployRuntime:
         self.mapping = policy.mapping(self.controller.x_low, self.controller.x_high)
         self.decimation = int(policy.decimation)
         self._ticks_of = lambda seconds: int(round(seconds / period_s))
+        gait = None if cfg.gait is None else ForwardGait(self.controller.gains, self.params.leg, cfg.gait,
+                                                           cfg.n_hops, period_s)
         self.loop = LegLoop(self.controller, self.params.slider.tolerance, self.decimation,
-                            self._ticks_of(cfg.settle_time))
+                            self._ticks_of(cfg.settle_time), gait)
         self.stage = Stage.STARTUP
         self.tick = 0
         self.stats = TimingStats()

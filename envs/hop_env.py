@@ -105,7 +105,7 @@ from vllsa_gym.envs.native_tick import ENV_STATE_FIELDS, N_PENDING, check_native
 from vllsa_gym.envs.plant import SENSOR_COUNT, LegPlant, Sensors
 from vllsa_gym.envs.sim2real import DelayLine, ModelRandomizer, Sim2RealOptions, sample_params
 from vllsa_gym.envs.trace import TickTrace
-from vllsa_gym.forward_gait import GAITS, ForwardGait, check_gait
+from vllsa_gym.forward_gait import GAITS, Course, ForwardGait, check_gait
 from vllsa_gym.hop_controller import HopController
 from vllsa_gym.kinematics import inverse_kinematics
 from vllsa_gym.leg_loop import LegLoop
@@ -207,9 +207,12 @@ class LegHopEnv(MujocoAttributes, gym.Env):
         gains = replace(gain_set(self.gains_name), h_0=initial_crouch_depth(self.params.leg))
         self.controller = HopController(gains, self.params, n_hops=self.n_hops,
                                         vllsa_connected=self.vllsa_connected, dt=CONTROL_DT, detector=detector)
-        forward = None if self.gait is None else ForwardGait(
-            gains, self.params.leg, self.plant.foot_radius, OBSTACLE_ARC, OBSTACLE_DEPTH,
-            OBSTACLE_HEIGHT if obstacle_height is None else obstacle_height, self.n_hops, CONTROL_DT)
+        if self.gait is None:
+            forward = None
+        else:
+            course = Course(OBSTACLE_ARC, OBSTACLE_DEPTH, OBSTACLE_HEIGHT if obstacle_height is None
+                            else float(obstacle_height), self.plant.foot_radius)
+            forward = ForwardGait(gains, self.params.leg, course, self.n_hops, CONTROL_DT)
         self.loop = LegLoop(self.controller, self.params.slider.tolerance, self.decimation, self.settle_ticks,
                             forward)
         self.actions = ActionAdapter(action_mode, self.controller.x_low, self.controller.x_high, n_levels, vmc_residual)

@@ -39,6 +39,7 @@ Rules (docs/model.md, "Forward gait", gives the reasons):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -57,6 +58,30 @@ hip's speed over it [m/s], the speed the next stance aims for [m/s], the foot pl
 height [m] and rising speed [m/s] at it.  The C kernel keeps the same slots."""
 (_LIFT_OFFS, _STANCE_START, _IN_STANCE, _D_TD, _T_ST, _V_HAT, _V_STAR, _D_PLACE, _X_HAT, _LO_TICK, _Z0,
  _VZ) = range(len(STATE_FIELDS))
+
+
+@dataclass(frozen=True)
+class Course:
+    """What the gait knows of the track, as the operator of the robot knows it (SI)."""
+
+    obstacle_near: float
+    """The obstacle's near face along the arc, from the hip's start [m]."""
+    obstacle_depth: float
+    """The obstacle's depth along the arc [m] (> 0)."""
+    obstacle_height: float
+    """The obstacle's height [m] (> 0)."""
+    foot_radius: float
+    """The foot's radius [m] (≥ 0)."""
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            positive = f.name in ("obstacle_depth", "obstacle_height")
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and (
+                value > 0 if positive else (value >= 0 if f.name == "foot_radius" else True))
+            if not ok:
+                valid = "a finite number" + (" > 0" if positive else (" >= 0" if f.name == "foot_radius" else ""))
+                raise ValueError(f"Course.{f.name}={value!r} m is not valid; valid: {valid} m")
 
 
 def check_gait(value) -> str | None:
@@ -152,26 +177,27 @@ class ForwardGait:
     Args:
         gains: the gain set whose set-points it keeps (h_e, d_e, d_r, h_r, d_0).
         leg: the leg's geometry and g (the reach, the pendulum).
-        foot_radius: the foot's radius [m].
-        obstacle_near, obstacle_depth, obstacle_height: the obstacle's near face along the arc from the hip's
-            start [m], its depth along the arc [m] and its height [m].
+        course: the obstacle and the foot's radius.
         obstacle_hop: the hop that goes over it (≥ 1; the boom's third).
         dt: control period [s].
     """
 
-    def __init__(self, gains: HopGainSet, leg: LegParams, foot_radius: float, obstacle_near: float,
-                 obstacle_depth: float, obstacle_height: float, obstacle_hop: int, dt: float):
+    def __init__(self, gains: HopGainSet, leg: LegParams, course: Course, obstacle_hop: int, dt: float):
+        if not isinstance(course, Course):
+            raise ValueError(f"course={course!r} is not valid; valid: a Course")
         if isinstance(obstacle_hop, bool) or not isinstance(obstacle_hop, (int, np.integer)) or obstacle_hop < 1:
             raise ValueError(f"obstacle_hop={obstacle_hop!r} is not valid; valid: an integer >= 1")
         self.dt = float(dt)
         self.g = float(leg.g)
         self.h_e, self.d_e, self.d_r, self.d_0 = float(gains.h_e), float(gains.d_e), float(gains.d_r), float(gains.d_0)
-        self.foot_radius = float(foot_radius)
+        self.course = course
+        self.foot_radius = float(course.foot_radius)
         self.reach = reach(leg, self.h_e)
         """The largest |d_td| [m] (:func:`reach` at h_e)."""
-        self.clear_height = float(obstacle_height) + float(gains.h_r) + self.foot_radius
+        self.clear_height = float(course.obstacle_height) + float(gains.h_r) + self.foot_radius
         """The hip's height that carries the retracted foot over the obstacle [m]."""
-        self.near, self.far = float(obstacle_near), float(obstacle_near) + float(obstacle_depth)
+        self.near = float(course.obstacle_near)
+        self.far = self.near + float(course.obstacle_depth)
         self.centre = 0.5 * (self.near + self.far)
         self.obstacle_hop = int(obstacle_hop)
         self.state = np.zeros(len(STATE_FIELDS))
@@ -274,5 +300,5 @@ class ForwardGait:
                  h_dot)
 
 
-__all__ = ["GAITS", "STATE_FIELDS", "ForwardGait", "check_gait", "flight_time", "no_slip_path", "placement",
+__all__ = ["GAITS", "STATE_FIELDS", "Course", "ForwardGait", "check_gait", "flight_time", "no_slip_path", "placement",
            "plan_speed", "reach", "takeoff_window"]
