@@ -82,7 +82,8 @@ as in-place.
 
 ## Version history
 
-* v0: first release.
+* v0: first release.  Later in v0: the boom's forward gait became its default (``gait="forward"``;
+  ``gait=None`` runs the boom as before, rollout records say which ran).
 """
 
 from __future__ import annotations

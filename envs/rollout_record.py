@@ -141,7 +141,7 @@ def record_from_env(env, *, env_id: str, policy: str, seed: int | None, env_kwar
     metadata = {
         "env_id": env_id, "policy": policy, "seed": seed, "env_kwargs": dict(env_kwargs or {}),
         "reset_options": dict(reset_options or {}), "control_dt": float(u.plant.control_dt),
-        "mount": u.mount, "vllsa_connected": bool(u.vllsa_connected), "source": "sim",
+        "mount": u.mount, "vllsa_connected": bool(u.vllsa_connected), "gait": u.gait, "source": "sim",
     }
     return RolloutRecord(columns=columns, metadata=metadata, poses=poses, geometry=geometry)
 

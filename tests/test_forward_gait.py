@@ -246,3 +246,14 @@ def test_the_runtime_runs_the_same_gait():
     same = ("dt", "g", "h_e", "d_e", "d_r", "d_0", "foot_radius", "reach", "clear_height", "near", "far", "centre",
             "obstacle_hop")
     assert {k: getattr(gait, k) for k in same} == {k: getattr(env_gait, k) for k in same}
+
+
+@pytest.mark.parametrize("kwargs,gait", [({}, "forward"), ({"gait": None}, None)])
+def test_a_rollout_record_says_which_gait_ran(kwargs, gait):
+    from vllsa_gym.envs.rollout_record import record_from_env
+
+    env = gym.make(BOOM, record_ticks=True, max_time=0.4, **kwargs)
+    env.reset(seed=0)
+    env.step(1)
+    record = record_from_env(env, env_id=BOOM, policy="cHS", seed=0, env_kwargs=kwargs)
+    assert record.metadata["gait"] == gait  # the boom's default is recorded too, not only a given keyword
