@@ -126,6 +126,14 @@ def test_gait_sweeps_speeds_and_position_from_the_events():
     assert gait.offset(Phase.LANDING, 2200) == 0.0
 
 
+def test_a_lift_off_at_the_stances_first_tick_counts_one_tick():
+    gait = _gait()
+    gait.on_jump(50)
+    gait.on_phase(Phase.RETRACTION, 50, -0.001, 0.445, 0.0, 0.5)
+    assert gait.state[STATE_FIELDS.index("t_st")] == 1e-3
+    assert gait.v_hat == pytest.approx(1.0) and math.isfinite(gait.d_place)
+
+
 def test_the_plan_aims_the_obstacle_hop_at_its_window_and_stops_after_it():
     gait = _gait(obstacle_hop=2)
     gait.on_jump(0)

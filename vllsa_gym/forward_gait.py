@@ -278,7 +278,8 @@ class ForwardGait:
 
     def _lift_off(self, tick: int, d: float, h: float, h_dot: float) -> None:
         st = self.state
-        t_st = (tick - st[_STANCE_START]) * self.dt
+        ticks = tick - st[_STANCE_START]
+        t_st = (ticks if ticks > 1.0 else 1.0) * self.dt  # at least a tick (a lift-off at the stance's first)
         sweep = st[_D_TD] - d
         v_hat = sweep / t_st
         lift_offs = st[_LIFT_OFFS] + 1.0

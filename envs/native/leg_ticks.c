@@ -274,7 +274,8 @@ static double gait_offset(const double *cfg, const double *st, int phase) {
 /* ForwardGait._lift_off: the stance's sweep and speed, the plan, the next placement. */
 static void gait_lift_off(const double *cfg, double *st, double d, double h, double h_dot) {
   double tick = st[ST_LOOP_TICK], g = cfg[CFG_GT_G], r = cfg[CFG_GT_FOOT_RADIUS];
-  double t_st = (tick - st[ST_GT_STANCE_START]) * cfg[CFG_GT_DT];
+  double ticks = tick - st[ST_GT_STANCE_START];
+  double t_st = (ticks > 1.0 ? ticks : 1.0) * cfg[CFG_GT_DT];
   double sweep = st[ST_GT_D_TD] - d;
   double v_hat = sweep / t_st;
   double lift_offs = st[ST_GT_LIFT_OFFS] + 1.0;
