@@ -14,7 +14,7 @@ below (``_CFG``, ``_ST``, ``_OUT``); :func:`layout_header` turns the lists into
 the C header ``layout.h``, so the layout is written once.  The state array
 ``st`` is made of the state blocks of the Python objects themselves, each in
 the object's own field order (``STATE_FIELDS`` of the phase machine, the leg
-loop, the plant, the env, and the delay lines' ring buffers): a
+loop, the forward gait (zeros without one), the plant, the env, and the delay lines' ring buffers): a
 :class:`NativeTicker` binds each object to its block (``bind_state``), so the
 kernel and the Python tick read and write the same numbers and nothing of
 theirs is copied per step.  Only the slider drive's and the energy meters'
