@@ -572,7 +572,8 @@ class DeployRuntime:
             if self.supervisor.check_action(action, k):
                 loop.decide(self.mapping.decode(action))
         t1 = clock()
-        out = loop.control(hip.angle, knee.angle, hip.velocity, knee.velocity, slider.position)
+        out = loop.control(hip.angle, knee.angle, hip.velocity, knee.velocity, slider.position, hip.current,
+                           knee.current)
         t2 = clock()
         logged = len(loop.events)
         loop.finish_tick()  # the robot does not measure the foot height

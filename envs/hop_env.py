@@ -71,7 +71,7 @@ as in-place.
 | ``params`` | ``RobotParams()`` | the robot's calibrated parameters |
 | ``knee_reading`` | None: ``params.leg``'s, ``"offset"`` | how the paper's knee angle is read: ``"offset"`` θ_K = flexion − 27.27° (Table I's 110° stop at Fig. 6's h_r), ``"flexion"`` θ_K = flexion (the reading before); sets ``params.leg.knee_offset`` (docs/model.md, "The knee-angle reading") |
 | ``joint_motor`` | None | overrides of both joint drives' :class:`~vllsa_gym.params.JointMotorParams` fields, e.g. ``{"V_bus": 24.0}`` (the bus voltage, default 48 V) or ``{"omega_nl": 17.7}`` [SI] (docs/model.md, "Joint motors") |
-| ``phase_detector`` | None | overrides of :class:`~vllsa_gym.phases.PhaseDetectorParams` fields, e.g. ``{"retraction_timeout": 0.375}`` [s] |
+| ``phase_detector`` | None | overrides of :class:`~vllsa_gym.phases.PhaseDetectorParams` fields, e.g. ``{"touchdown": "joints"}`` (the joints-only touchdown detector; default ``"current"``), ``{"retraction_scale": 1.25}`` (the derived retraction bound × 1.25) or ``{"retraction_timeout": 0.375}`` [s] (an explicit bound) |
 | ``obstacle_height`` | None: the paper's 0.24 m | the boom's obstacle height [m], in (0, 1] m (BoomHop only); the bench's obstacle sweep varies it |
 | ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad] in the paper's reading; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); with ``knee_reading="flexion"``, ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
 | ``record_ticks`` | False | keep a per-tick trace, :meth:`LegHopEnv.rollout` |
@@ -376,7 +376,8 @@ class LegHopEnv(MujocoAttributes, gym.Env):
         """One tick of the leg loop (:class:`~vllsa_gym.leg_loop.LegLoop`: controller, ready rule, events,
         hop bookkeeping) on the plant; returns the hop's foot lift [m] when a hop lands."""
         m = self.measured
-        out = self.loop.control(m.theta_H, m.theta_K, m.dtheta_H, m.dtheta_K, m.slider_x)
+        out = self.loop.control(m.theta_H, m.theta_K, m.dtheta_H, m.dtheta_K, m.slider_x, m.current_hip,
+                                m.current_knee)
         tau_hip, tau_knee = self.command_delay.push((out.tau_hip, out.tau_knee))
         sensors = self.plant.tick(tau_hip, tau_knee, self.slider_target)
         self.sensors = sensors

@@ -59,12 +59,13 @@ _CFG = (  # constants of an episode: (name, size)
     ("P_THETA0", 1), ("P_I", 1), ("P_Q_MAX", 1), ("P_SPRING", 5), ("P_CONNECTED", 1),
     ("S_X_MIN", 1), ("S_X_MAX", 1), ("S_TOLERANCE", 1), ("S_FORCE_RAMP", 1), ("S_F_STALL", 1), ("S_F_C0", 1),
     ("S_MU", 1), ("S_BREAKAWAY", 1), ("S_V_NL", 1), ("S_V_SET", 1), ("S_P_HOLD", 1), ("S_ETA", 1),
+    ("S_X_MEASURED_MAX", 1), ("S_BREAKAWAY_SCALE_BEYOND", 1),
     ("HIP_MOTOR", len(_MOTOR)), ("KNEE_MOTOR", len(_MOTOR)),
     # the controller: nominal model, VMC, phase machine
     ("C_THETA0", 1), ("C_I", 1), ("C_Q_MAX", 1), ("C_SPRING", 5), ("C_CONNECTED", 1),
-    ("L_T", 1), ("L_S", 1), ("WEIGHT", 1), ("C_PEAK_HIP", 1), ("C_PEAK_KNEE", 1),
-    ("H_E_REACHED", 1), ("H_R_REACHED", 1), ("KNEE_LIMIT", 1), ("N_TD", 1), ("N_SETTLE", 1), ("TD_DEPTH", 1),
-    ("TD_RATE", 1), ("ARM_RATE", 1), ("SETTLE_RATE", 1), ("H0_LOW", 1), ("H0_HIGH", 1), ("CONTINUOUS_HOPS", 1),
+    ("L_T", 1), ("L_S", 1), ("WEIGHT", 1), ("C_PEAK_HIP", 1), ("C_PEAK_KNEE", 1), ("C_K_T_HIP", 1), ("C_K_T_KNEE", 1),
+    ("H_E_REACHED", 1), ("H_R_REACHED", 1), ("KNEE_LIMIT", 1), ("KNEE_CLEAR", 1), ("WAIT_TICKS", 1), ("N_TD", 1), ("N_SETTLE", 1), ("TD_DEPTH", 1),
+    ("TD_RATE", 1), ("TD_CURRENT", 1), ("TD_LOAD", 1), ("TD_MASS_RATE", 1), ("ARM_RATE", 1), ("SETTLE_RATE", 1), ("H0_LOW", 1), ("H0_HIGH", 1), ("CONTINUOUS_HOPS", 1),
     ("N_HOPS", 1), ("TIMEOUT", _N_PHASES), ("TARGETS", 2 * _N_PHASES), ("KP", 2 * _N_PHASES),
     ("KD", 2 * _N_PHASES), ("CONTACT", _N_PHASES),
     # the env
@@ -250,7 +251,8 @@ class NativeTicker:
         for name, attr in (("X_MIN", "x_min"), ("X_MAX", "x_max"), ("TOLERANCE", "tolerance"),
                            ("FORCE_RAMP", "force_ramp"), ("F_STALL", "F_stall"), ("F_C0", "F_c0"), ("MU", "mu"),
                            ("BREAKAWAY", "breakaway_per_stiffness"), ("V_NL", "v_nl"), ("V_SET", "v_set"),
-                           ("P_HOLD", "P_hold"), ("ETA", "eta")):
+                           ("P_HOLD", "P_hold"), ("ETA", "eta"), ("X_MEASURED_MAX", "x_measured_max"),
+                           ("BREAKAWAY_SCALE_BEYOND", "breakaway_scale_beyond")):
             put(f"S_{name}", getattr(slider, attr))
         for name, motor in (("HIP_MOTOR", plant.params.hip_motor), ("KNEE_MOTOR", plant.params.knee_motor)):
             put(name, (motor.tau_static, motor.k_t, motor.R, motor.regeneration, motor.V_bus, motor.k_e))
@@ -260,8 +262,10 @@ class NativeTicker:
         put("WEIGHT", vmc.weight)
         put("C_PEAK_HIP", vmc.tau_peak_hip)
         put("C_PEAK_KNEE", vmc.tau_peak_knee)
-        for name in ("h_e_reached", "h_r_reached", "knee_limit", "n_td", "n_settle", "td_depth", "td_rate",
-                     "arm_rate", "settle_rate"):
+        put("C_K_T_HIP", ctl.k_t_hip)
+        put("C_K_T_KNEE", ctl.k_t_knee)
+        for name in ("h_e_reached", "h_r_reached", "knee_limit", "knee_clear", "wait_ticks", "n_td", "n_settle", "td_depth", "td_rate",
+                     "td_current", "td_load", "td_mass_rate", "arm_rate", "settle_rate"):
             put(name.upper(), getattr(machine, name))
         put("H0_LOW", machine.h_0_low)
         put("H0_HIGH", machine.h_0_high)

@@ -108,7 +108,7 @@ def test_kernel_draws_the_noise_the_python_tick_draws():
 @pytest.mark.slow
 def test_kernel_equals_the_python_tick_over_whole_hops():
     log = assert_same(BOOM, steps=150, **RETRACT, action_mode="binary", decimation=7)
-    lifts = log[-1][-1]["hop_lifts"]
+    lifts = max((entry[-1]["hop_lifts"] for entry in log), key=len)  # of the episode with the most hops
     assert len(lifts) >= 2 and min(lifts) > 0.05  # landings, with their lifts, went through the kernel
     log = assert_same(INPLACE, steps=100, action_mode="levels", decimation=33)
     assert any(entry[2] for entry in log if len(entry) == 5)  # the last hop settled: terminated

@@ -17,6 +17,7 @@ DT = 0.001  # controller tick [s]
 L = 0.35  # L_T = L_S [m]
 KNEE_EVENT = math.radians(110 - 2)  # θ_K,max − default margin [rad], θ_K read as the flexion
 FLEXION_LEG = LegParams(knee_offset=0.0)  # the made-up profiles below are written for that reading
+JOINTS_ONLY = PhaseDetectorParams(touchdown="joints")  # the made-up profiles have joints, no motor currents
 P = Phase
 
 
@@ -101,7 +102,7 @@ def expected_one_hop(h, h_dot, theta_K, h_e=0.50):
 
 def test_event_sequence_of_one_in_place_hop():
     h, h_dot, theta_K = measured(hop_profile())
-    m = HopPhaseMachine("in_place", dt=DT, leg=FLEXION_LEG)
+    m = HopPhaseMachine("in_place", dt=DT, leg=FLEXION_LEG, detector=JOINTS_ONLY)
     phases = run(m, h, h_dot, theta_K)
     assert m.events == expected_one_hop(h, h_dot, theta_K)
     # the made-up trajectory exercises the detectors: ringing faster than td_speed
@@ -157,7 +158,7 @@ def test_two_hops_restart_from_r0():
 
 def test_ringing_in_flight_is_not_a_touchdown():
     h, h_dot, theta_K = measured(hop_profile(ringing=0.012))  # ±12 mm, ḣ up to 0.75 m/s
-    m = HopPhaseMachine("in_place", dt=DT)
+    m = HopPhaseMachine("in_place", dt=DT, detector=JOINTS_ONLY, leg=FLEXION_LEG)
     run(m, h, h_dot, theta_K)
     land = m.events[4]
     assert land.phase == P.LANDING and land.tick > 21 + 60 + 105 + 95 + 100
@@ -167,7 +168,7 @@ def test_ready_flag_holds_the_retraction():
     h, h_dot, theta_K = measured(hop_profile())
     t_ret = first(h >= 0.495, 20)
     ready = np.arange(len(h)) >= t_ret + 30  # slider arrives 30 ms after the command
-    m = HopPhaseMachine("in_place", dt=DT)
+    m = HopPhaseMachine("in_place", dt=DT, detector=JOINTS_ONLY, leg=FLEXION_LEG)
     targets = []
     for k in range(1, len(h)):
         m.update(float(h[k]), float(h_dot[k]), float(theta_K[k]), bool(ready[k]))
@@ -291,7 +292,7 @@ def test_bad_detector():
 def test_continuous_hops_push_off_again_at_the_bottom_of_the_landing():
     gains = dataclasses.replace(IN_PLACE_GAINS, continuous_hops=True)
     h, h_dot, theta_K = measured(hop_profile())
-    single = HopPhaseMachine(gains, dt=DT, n_hops=2)
+    single = HopPhaseMachine(gains, dt=DT, n_hops=2, detector=JOINTS_ONLY, leg=FLEXION_LEG)
     run(single, h, h_dot, theta_K)
     seq = [(e.phase, e.cause) for e in single.events]
     landing = seq.index((P.LANDING, "touchdown"))

@@ -4,10 +4,13 @@ The same object runs in the simulator (:mod:`vllsa_gym.envs`) and on the robot
 (:mod:`vllsa_gym.deploy`).  Per tick (1 ms):
 
 1. r = (d, h), ṙ from the joint encoders (kinematics, eq. 17);
-2. the phase machine of Sec. IV-B advances on h, ḣ, θ_K;
-3. the VLLSA's knee torque is estimated open-loop from the measured knee angle
+2. the VLLSA's knee torque is estimated open-loop from the measured knee angle
    and slider position with the actuator model, eq. 1 (as the paper does);
-4. VMC gives τ_J and the motor torques τ_M = τ_J − [0, τ_knee] (eq. 19-22).
+3. the foot force the drives apply, F̂ = J⁻ᵀ·(k_t·I_hip, k_t·I_knee + τ̂_knee), from
+   the measured motor currents (:meth:`HopController.foot_load`, the touchdown
+   detector's load);
+4. the phase machine of Sec. IV-B advances on h, ḣ, θ_K and F̂_h;
+5. VMC gives τ_J and the motor torques τ_M = τ_J − [0, τ_knee] (eq. 19-22).
 
 The stiffness is not decided here: the phase machine's bang-bang schedule is
 offered as :attr:`HopController.scheduled_high` and the caller (a policy, a
@@ -16,11 +19,14 @@ constant mode, or the VS baseline) chooses the slider target.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 from vllsa_gym.actuator import VLLSA, torque_unchecked
 from vllsa_gym.params import RobotParams
 from vllsa_gym.phases import HopPhaseMachine, Phase, PhaseDetectorParams
+from vllsa_gym.slider import switching_run
 from vllsa_gym.vmc import HopGainSet, VirtualModelController, gain_set
 
 
@@ -39,6 +45,36 @@ STIFFNESS_SETTINGS = {
     "boom": StiffnessSettings(low=11.0, high=65.0),
 }
 """Stiffness levels per gain set name."""
+
+
+def extension_deflection(gains: HopGainSet, params: RobotParams) -> float:
+    """q_e [rad], the spring's deflection with the foot at the extension target r_e = (d_e, h_e): the knee
+    flexion of |r_e| (L_T² + L_S² + 2·L_T·L_S·cos θ = |r_e|²) less θ0 + c, over i, clamped to [0, q_max]."""
+    leg, spring = params.leg, params.spring
+    reach2 = gains.d_e * gains.d_e + gains.h_e * gains.h_e
+    flexion = math.acos((reach2 - leg.L_T**2 - leg.L_S**2) / (2.0 * leg.L_T * leg.L_S))
+    return min(max((flexion - leg.flexion(spring.theta0)) / spring.i, 0.0), spring.q_max)
+
+
+@lru_cache(maxsize=64)  # a switching run per parameter set, not per env
+def hs_ls_switch_time(gains: HopGainSet, params: RobotParams) -> float:
+    """The slider model's HS→LS switch time [s] of a gain set's stiffness settings (high → low, Fig. 6/7
+    captions) at the extension's deflection q_e (:func:`extension_deflection`): what the VS leg waits for
+    in the air (``inf`` if the drive stalls)."""
+    settings, actuator = STIFFNESS_SETTINGS[gains.name], VLLSA(params.spring)
+    x_high, x_low = actuator.slider_position_for(settings.high), actuator.slider_position_for(settings.low)
+    time, _ = switching_run(params.spring, params.slider, x_high, x_low, extension_deflection(gains, params))
+    return float(time)
+
+
+def retraction_bound(gains: HopGainSet, detector: PhaseDetectorParams | None = None,
+                     params: RobotParams | None = None) -> float:
+    """The derived bound on RETRACTION [s]: (1 + margin)·t_HS→LS(q_e)·scale, with the margin and scale of
+    ``detector`` (:class:`~vllsa_gym.phases.PhaseDetectorParams`) and the switch time of
+    :func:`hs_ls_switch_time` (docs/model.md, "The retraction bound")."""
+    detector = detector if detector is not None else PhaseDetectorParams()
+    params = params if params is not None else RobotParams()
+    return (1.0 + detector.retraction_margin) * hs_ls_switch_time(gains, params) * detector.retraction_scale
 
 
 @dataclass
@@ -75,7 +111,12 @@ class HopController:
         self.params = params if params is not None else RobotParams()
         self.vllsa_connected = bool(vllsa_connected)
         self.vmc = VirtualModelController(self.params.leg, self.params.hip_motor, self.params.knee_motor)
-        self.machine = HopPhaseMachine(self.gains, dt=dt, n_hops=n_hops, detector=detector, leg=self.params.leg)
+        detector = detector if detector is not None else PhaseDetectorParams()
+        bound = retraction_bound(self.gains, detector, self.params) if detector.retraction_timeout is None else None
+        self.machine = HopPhaseMachine(self.gains, dt=dt, n_hops=n_hops, detector=detector, leg=self.params.leg,
+                                       retraction_bound=bound)
+        self.k_t_hip, self.k_t_knee = self.params.hip_motor.k_t, self.params.knee_motor.k_t
+        """The drives' torque constants [N·m/A] that turn measured currents into torques (the foot load)."""
         self.actuator = VLLSA(self.params.spring)
         settings = STIFFNESS_SETTINGS[self.gains.name]
         self.x_low = self.actuator.slider_position_for(settings.low)
@@ -110,20 +151,33 @@ class HopController:
         q = min(max((theta_K - self.theta0) / self.ratio, 0.0), self.q_max)
         return float(torque_unchecked(self.params.spring, q, slider_x)) / self.ratio
 
+    def foot_load(self, state, current_hip: float, current_knee: float, tau_vllsa: float) -> float:
+        """F̂_h [N]: the force along +h (down) that the drives apply at the foot, the h row of
+        J⁻ᵀ·(k_t·I_hip, k_t·I_knee + τ̂_knee), from the measured motor currents [A] and the spring's estimated
+        knee torque τ̂_knee [N·m] (``state``: the tick's :class:`~vllsa_gym.vmc.FootState`)."""
+        tau_hip = self.k_t_hip * current_hip
+        tau_knee = self.k_t_knee * current_knee + tau_vllsa
+        det = state.j00 * state.j11 - state.j10 * state.j01
+        return (state.j00 * tau_knee - state.j01 * tau_hip) / det
+
     def tick(self, theta_H: float, theta_K: float, dtheta_H: float, dtheta_K: float, slider_x: float,
-             stiffness_ready: bool = True, target_offset: tuple[float, float] = (0.0, 0.0)) -> TickOutput:
-        """One control tick from the encoders [rad, rad/s] and the slider position [m].
+             stiffness_ready: bool = True, target_offset: tuple[float, float] = (0.0, 0.0),
+             current_hip: float = 0.0, current_knee: float = 0.0) -> TickOutput:
+        """One control tick from the encoders [rad, rad/s], the slider position [m] and the motor currents [A].
 
         Args:
             stiffness_ready: the slider has reached its commanded position; the
                 machine holds the extension until then before retracting (the
                 paper's VS robot waits for the switch to low stiffness).
             target_offset: (Δd, Δh) added to the phase's VMC target [m] (a policy's residuals).
+            current_hip, current_knee: the drives' measured phase currents [A] (CAN feedback), for the
+                touchdown detector's load (:meth:`foot_load`).
         """
         state = self.vmc.foot_state_single(theta_H, theta_K, dtheta_H, dtheta_K)
         m = self.machine
-        m.update(state.h, state.h_dot, theta_K, stiffness_ready)
         tau_vllsa = self.vllsa_knee_torque(theta_K, slider_x)
+        m.update(state.h, state.h_dot, theta_K, stiffness_ready,
+                 self.foot_load(state, current_hip, current_knee, tau_vllsa))
         r_d = m.r_d
         off_d, off_h = target_offset
         if off_d or off_h:

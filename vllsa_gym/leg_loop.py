@@ -27,7 +27,7 @@ Per tick the caller does::
 
     if loop.jump_due: loop.command_jump()
     if loop.decision_due: loop.decide(targets_of(policy(observation)))
-    out = loop.control(theta_H, theta_K, dtheta_H, dtheta_K, slider_x)   # torques [N·m]
+    out = loop.control(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, current_hip, current_knee)  # [N·m]
     ... send out.tau_hip, out.tau_knee and loop.slider_target to the leg ...
     lift = loop.finish_tick(foot_height)   # after the plant moved; [m] when a hop landed
 """
@@ -147,13 +147,15 @@ class LegLoop:
         return decided != 0.0 and abs(slider_x - target) <= self.tolerance
 
     def control(self, theta_H: float, theta_K: float, dtheta_H: float, dtheta_K: float,
-                slider_x: float) -> TickOutput:
-        """The controller's tick on the measured joints [rad, rad/s] and slider [m], with the decision's
-        target offset of the current phase and the ready rule; returns the torques."""
+                slider_x: float, current_hip: float = 0.0, current_knee: float = 0.0) -> TickOutput:
+        """The controller's tick on the measured joints [rad, rad/s], slider [m] and motor currents [A] (the
+        touchdown detector's load), with the decision's target offset of the current phase and the ready
+        rule; returns the torques."""
         ctl = self.controller
         _, _, _, dh_extend, dh_retract, dd, _ = self.state.tolist()
         offset = phase_offset(ctl.phase, dd, dh_extend, dh_retract)
-        return ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), offset)
+        return ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), offset,
+                        current_hip, current_knee)
 
     def finish_tick(self, foot_height: float | None = None) -> float | None:
         """After the leg moved: count the tick, log the phase events, keep the hop's highest foot point

@@ -164,6 +164,12 @@ class SliderParams:
     """c_b, static friction per unit of K(0, x), the roller preload [N per N·m/rad] (fitted)."""
     P_hold: float = 1.20
     """Electrical power to hold the slider still [W] (Table II)."""
+    x_measured_max: float = 70 * _MM
+    """End of the slider range the paper measured (Fig. 4c-d: LS = 35 mm to HS = 70 mm) [m]; the breakaway
+    law beyond it is an extrapolation (:func:`vllsa_gym.slider.breakaway_force`)."""
+    breakaway_scale_beyond: float = 1.0
+    """σ, scale of the breakaway friction's growth beyond ``x_measured_max`` [-] (1: the measured law
+    extrapolated; the sensitivity table varies it ±50 %)."""
     tolerance: float = 0.2 * _MM
     """Position error below which the slider counts as arrived [m] (chosen)."""
 

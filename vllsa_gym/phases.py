@@ -20,33 +20,39 @@ STANCE        r_0       landing   yes      (**)        settled at r_0 → next h
 
 (*) The paper's VS robot "waits for the change to low stiffness" before it
 retracts (Sec. V, t_JL^VS ≈ t_JL^cHS + t_HS→LS).  ``update`` takes a
-``stiffness_ready`` flag; until it has been true once in RETRACTION the target
-stays r_e (hold extended).  The default True retracts at once.
+``stiffness_ready`` flag; until it has been true once in RETRACTION, or the
+retraction bound has passed (the wait's limit, derived from the slider model:
+``PhaseDetectorParams.retraction_timeout``), the target stays r_e (hold
+extended).  The default True retracts at once.
 (**) ``HopGainSet.stance_high_stiffness``.  EXTENSION, RETRACTION,
 EXTEND_BACK and LANDING also leave for the next phase after a timeout (a
 safety net, cause ``"timeout"``); INITIAL and STANCE wait indefinitely.
 
-Everything is measured from the joints only (what the robot has):
-h and ḣ from the encoders through the kinematics, θ_K the knee angle.
+Everything is measured as the robot measures it: h and ḣ from the encoders
+through the kinematics, θ_K the knee angle, and (touchdown) the drives' foot
+force from the motor currents of their CAN feedback.
 
 * Unreachable h_r.  With L_T = L_S = 0.35 m and θ_K ≤ 110° the shallowest foot
   depth is 0.70·cos 55° ≈ 0.40 m at d = 0, so the paper's h_r = 0.255/0.250 m
   cannot be reached; the VMC keeps pulling toward it and RETRACTION ends when
   the knee comes within ``knee_limit_margin`` of θ_K,max (cause
   ``"knee_limit"``), i.e. at full retraction.
-* Touchdown detector.  In EXTEND_BACK the VMC pushes the foot toward h_e in
-  the air.  The detector arms once the leg has started to re-extend (ḣ > 0:
-  at the start of the phase the leg is still moving up from the retraction),
-  then fires when the leg is pushed back against the VMC: compressed at least
-  ``td_compression`` below h_e *and* shortening faster than ``td_speed``, for
-  ``td_confirm_time`` in a row.  In free flight the only thing that can shorten
-  the leg against an extending virtual spring is the PD's own ringing about
-  h_e, smaller than ``td_compression`` for reasonably damped gains (not yet
-  verified on the plant: the boom's K_d = 5 N·s/m is lightly damped; raise
-  ``td_compression`` if its ringing fires the detector); the ground's impact
-  compresses at the falling speed (~1-2 m/s) well beyond that.  Latency ≈ td_compression / v_fall
-  (≈ 10 ms).  A policy may use motor currents in addition; this detector needs
-  none.
+* Touchdown detector (``PhaseDetectorParams.touchdown``).  In EXTEND_BACK the
+  VMC pushes the foot toward h_e in the air.  The detector arms once the leg
+  has started to re-extend (ḣ > 0: at the start of the phase the leg is still
+  moving up from the retraction).  ``"current"`` (default): it then fires when
+  the leg is shortened (−ḣ ≥ ``td_speed``) against an external load: the foot
+  force the drives apply, F̂_h (from the measured motor currents and the
+  spring model, the ``foot_load`` input), minus what the leg's own inertia
+  needs for its measured acceleration, F̂_ext = F̂_h − m_h·ḧ (ḧ the change of ḣ
+  over the last tick), is at least ``td_force_weights``·M_1·g.  In free fall
+  the leg is weightless in the hip's frame, so nothing but the ground makes
+  F̂_ext large; the lightly damped boom PD's ringing shortens the leg at up to
+  5 m/s in the air but pulls the foot up while doing so.  ``"joints"`` (the
+  detector before, from the encoders alone): compressed at least
+  ``td_compression`` below h_e *and* shortening faster than ``td_speed``.
+  Either needs the conditions for ``td_confirm_time`` in a row.  Thresholds
+  and measurements: docs/model.md, "Touchdown from the motor current".
 * Settled.  |ḣ| < ``settle_speed`` for ``settle_time`` in a row (in STANCE
   also |h − h_0| ≤ ``reach_tol``), after the compression has bottomed out and
   the rebound died.
@@ -104,16 +110,24 @@ class PhaseEvent(NamedTuple):
 
 
 _NEVER = 2**62  # deadline tick of a phase without timeout
-STATE_FIELDS = ("tick", "phase", "start", "deadline", "hops", "td_n", "settle_n", "armed", "released")
+STATE_FIELDS = ("tick", "phase", "start", "deadline", "hops", "td_n", "settle_n", "armed", "released", "h_dot_last")
 """Slots of :attr:`HopPhaseMachine.state` (float64): ticks since the reset, the phase (int value), its entry
-tick, the tick of its timeout, EXTENSIONs entered, touchdown and settle confirmations in a row, and the
-flags "touchdown detector armed" and "retraction released".  The C kernel keeps the same slots."""
-_TICK, _PHASE, _START, _DEADLINE, _HOPS, _TD_N, _SETTLE_N, _ARMED, _RELEASED = range(len(STATE_FIELDS))
+tick, the tick of its timeout, EXTENSIONs entered, touchdown and settle confirmations in a row, the
+flags "touchdown detector armed" and "retraction released", and the last tick's ḣ [m/s] (for ḧ).  The C
+kernel keeps the same slots."""
+_TICK, _PHASE, _START, _DEADLINE, _HOPS, _TD_N, _SETTLE_N, _ARMED, _RELEASED, _H_DOT_LAST = range(len(STATE_FIELDS))
+TOUCHDOWN_DETECTORS = ("current", "joints")
+"""Values of :attr:`PhaseDetectorParams.touchdown`: from the motor current and the joints (default), or from the
+joints alone (the detector before)."""
 
 
 @dataclass(frozen=True)
 class PhaseDetectorParams:
-    """Thresholds of the event detectors (chosen; tune per plant)."""
+    """Thresholds of the event detectors (docs/model.md gives each one's reason)."""
+
+    touchdown: str = "current"
+    """Touchdown detector: ``"current"`` (external load from the motor currents, and the joints) or ``"joints"``
+    (compression and speed from the encoders only), see the module docstring."""
 
     reach_tol: float = 0.005
     """A target depth counts as reached within this distance [m]."""
@@ -124,7 +138,13 @@ class PhaseDetectorParams:
     td_speed: float = 0.2
     """Touchdown: shortening speed −ḣ at least this [m/s]."""
     td_confirm_time: float = 0.002
-    """Touchdown: both conditions for this long in a row [s]."""
+    """Touchdown: the conditions for this long in a row [s]."""
+    td_force_weights: float = 2.0
+    """Touchdown (``"current"``): external load F̂_ext at least this many times the robot's weight M_1·g [-]
+    (2: 75 N; in flight the estimate stays below 47 N, a landing's impact exceeds 180 N in its first 2 ms)."""
+    td_leg_mass: float = 0.21
+    """Touchdown (``"current"``): m_h, the leg's apparent mass along h in flight [kg]: the least-squares fit of
+    F̂_h = m_h·ḧ over the free-flight ticks of the four modes (docs/model.md)."""
     arm_speed: float = 0.0
     """Touchdown detector arms once ḣ exceeds this in EXTEND_BACK [m/s]."""
     stance_tol: float = 0.03
@@ -136,16 +156,32 @@ class PhaseDetectorParams:
     """... for this long in a row [s]."""
     extension_timeout: float = 0.5
     """Longest EXTENSION before RETRACTION anyway [s]."""
-    retraction_timeout: float = 0.3
-    """Longest RETRACTION (waiting for the slider included) [s]."""
+    retraction_timeout: float | None = None
+    """The retraction bound: the longest RETRACTION waits for the slider before it tucks anyway [s]; None:
+    derived from the slider model, (1 + ``retraction_margin``) × the modelled HS→LS switch at h_e
+    (:func:`vllsa_gym.hop_controller.retraction_bound`)."""
+    retraction_margin: float = 0.15
+    """Margin of the derived retraction bound over the modelled switch time [-] (the slider model's largest
+    per-deflection error against Fig. 4c is ±14 %)."""
+    retraction_scale: float = 1.0
+    """Factor on the derived retraction bound [-] (a sensitivity knob; 1 = as derived)."""
+    tuck_timeout: float = 0.2
+    """Longest tuck after the retraction is released [s]: RETRACTION times out at the bound plus this."""
     flight_timeout: float = 1.0
     """Longest EXTEND_BACK without a detected touchdown [s]."""
     landing_timeout: float = 1.5
     """Longest LANDING before STANCE anyway [s]."""
 
     def __post_init__(self):
+        if self.touchdown not in TOUCHDOWN_DETECTORS:
+            raise ValueError(f"PhaseDetectorParams.touchdown={self.touchdown!r} is invalid; valid: "
+                             + " or ".join(repr(v) for v in TOUCHDOWN_DETECTORS))
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name == "touchdown" or (f.name == "retraction_timeout" and value is None):
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"PhaseDetectorParams.{f.name}={value!r} is invalid; valid: a number > 0")
             if f.name == "arm_speed":
                 ok = math.isfinite(value)
             else:
@@ -163,7 +199,10 @@ class HopPhaseMachine:
         dt: controller tick [s].
         n_hops: hops to perform after the jump command; STANCE is terminal after them.
         detector: event thresholds, default :class:`PhaseDetectorParams`.
-        leg: leg parameters (θ_K,max for the knee-limit event).
+        leg: leg parameters (θ_K,max for the knee-limit event, M_1 for the touchdown load).
+        retraction_bound: the derived bound on RETRACTION [s] where ``detector.retraction_timeout`` is None
+            (:class:`~vllsa_gym.hop_controller.HopController` derives it from its slider model); None derives it
+            for the default robot (:func:`vllsa_gym.hop_controller.retraction_bound`).
 
     After each :meth:`update`: ``phase``, ``time_in_phase``, ``r_d``, ``kp``,
     ``kd``, ``contact`` (feed these to :class:`~vllsa_gym.vmc.VirtualModelController`)
@@ -181,7 +220,8 @@ class HopPhaseMachine:
     """
 
     def __init__(self, gains: HopGainSet | str = "in_place", dt: float = 0.001,
-                 n_hops: int = 1, detector: PhaseDetectorParams | None = None, leg: LegParams | None = None):
+                 n_hops: int = 1, detector: PhaseDetectorParams | None = None, leg: LegParams | None = None,
+                 retraction_bound: float | None = None):
         self.gains = gain_set(gains) if isinstance(gains, str) else gains
         if not isinstance(self.gains, HopGainSet):
             raise ValueError(f"gains={gains!r} is invalid; valid: a HopGainSet or one of 'in_place', 'boom'")
@@ -200,11 +240,15 @@ class HopPhaseMachine:
         self.h_e_reached = g.h_e - det.reach_tol
         self.h_r_reached = g.h_r + det.reach_tol
         self.knee_limit = leg.knee_range[1] - det.knee_limit_margin  # the stop as a flexion
+        self.knee_clear = leg.knee_range[0] + det.knee_limit_margin  # "current": off the extension stop (flexion)
         self.n_td = max(1, math.ceil(det.td_confirm_time / self.dt - 1e-9))
         self.n_settle = max(1, math.ceil(det.settle_time / self.dt - 1e-9))
         self.td_depth = g.h_e - det.td_compression  # touchdown needs h <= this [m]
         self.td_rate = -det.td_speed  # ... and h_dot <= this [m/s]
         self.arm_rate = det.arm_speed
+        self.td_current = det.touchdown == "current"
+        self.td_load = det.td_force_weights * leg.M1 * leg.g  # "current": F̂_ext >= this [N] ...
+        self.td_mass_rate = det.td_leg_mass / self.dt  # ... with F̂_ext = foot_load − this·(ḣ − ḣ_last) [kg/s]
         self.settle_rate = det.settle_speed
         self.h_0_low, self.h_0_high = g.h_0 - det.stance_tol, g.h_0 + det.stance_tol
         # per-phase outputs, indexed by Phase
@@ -223,7 +267,18 @@ class HopPhaseMachine:
         self.kd_t = tuple(gain_of[p].kd for p in P)
         self.contact_t = tuple(contact[p] for p in P)
         self.high_t = tuple(high[p] for p in P)
-        timeouts = (math.inf, det.extension_timeout, det.retraction_timeout, det.flight_timeout,
+        if det.retraction_timeout is not None:
+            self.retraction_timeout = det.retraction_timeout
+        else:
+            if retraction_bound is None:
+                from vllsa_gym.hop_controller import retraction_bound as derive  # the controller's module imports this one
+                retraction_bound = derive(self.gains, det)
+            self.retraction_timeout = float(retraction_bound)
+        """The bound on RETRACTION [s]: the detector's explicit one, or the derived one."""
+        self.wait_ticks = (_NEVER if math.isinf(self.retraction_timeout)
+                           else max(1, math.ceil(self.retraction_timeout / self.dt - 1e-9)))
+        """Ticks RETRACTION waits for the slider at most (the retraction bound)."""
+        timeouts = (math.inf, det.extension_timeout, self.retraction_timeout + det.tuck_timeout, det.flight_timeout,
                     det.landing_timeout, math.inf)
         self.timeout_ticks = tuple(_NEVER if math.isinf(t) else max(1, math.ceil(t / self.dt - 1e-9))
                                     for t in timeouts)  # ticks in phase before its timeout
@@ -311,20 +366,25 @@ class HopPhaseMachine:
         return self.high_t[int(self.state[_PHASE])]
 
     # -- the tick -----------------------------------------------------------
-    def update(self, h: float, h_dot: float, theta_K: float, stiffness_ready: bool = True) -> Phase:
+    def update(self, h: float, h_dot: float, theta_K: float, stiffness_ready: bool = True,
+               foot_load: float = 0.0) -> Phase:
         """Advance one tick with the measured foot depth h [m], its rate ḣ [m/s]
         and the knee angle θ_K [rad]; returns the (new) phase.
 
         ``stiffness_ready``: the slider has reached the commanded stiffness
-        (releases the retraction, see the module docstring).
+        (releases the retraction, see the module docstring).  ``foot_load``: F̂_h [N], the force along +h
+        (down) that the drives apply at the foot over the last tick, from their measured currents
+        (:meth:`~vllsa_gym.hop_controller.HopController.foot_load`); the ``"current"`` touchdown detector
+        needs it.
 
         Raises:
             ValueError: on a non-finite input.
         """
-        if not math.isfinite(h + h_dot + theta_K):
-            raise _non_finite(h=h, h_dot=h_dot, theta_K=theta_K)
+        if not math.isfinite(h + h_dot + theta_K + foot_load):
+            raise _non_finite(h=h, h_dot=h_dot, theta_K=theta_K, foot_load=foot_load)
         st = self.state
-        tick, p, _, deadline, hops, td_n, settle_n, armed, released = st.tolist()
+        tick, p, start, deadline, hops, td_n, settle_n, armed, released, h_dot_last = st.tolist()
+        st[_H_DOT_LAST] = h_dot
         tick += 1.0
         st[_TICK] = tick
         p = int(p)
@@ -334,7 +394,7 @@ class HopPhaseMachine:
             if h >= self.h_e_reached:
                 new, cause = _RETRACTION, "h_e_reached"
         elif p == _RETRACTION:
-            if stiffness_ready and not released:
+            if (stiffness_ready or tick - start >= self.wait_ticks) and not released:  # ready, or the bound
                 st[_RELEASED] = released = 1.0
             if released:
                 if h <= self.h_r_reached:
@@ -344,7 +404,11 @@ class HopPhaseMachine:
         elif p == _EXTEND_BACK:
             if h_dot > self.arm_rate and not armed:
                 st[_ARMED] = armed = 1.0
-            td = armed and h <= self.td_depth and h_dot <= self.td_rate
+            if self.td_current:  # shortened against an external load (the ground)
+                td = (armed and h_dot <= self.td_rate and theta_K >= self.knee_clear
+                      and foot_load - self.td_mass_rate * (h_dot - h_dot_last) >= self.td_load)
+            else:  # compressed and shortening (joints only)
+                td = armed and h <= self.td_depth and h_dot <= self.td_rate
         elif p == _LANDING:
             quiet = abs(h_dot) < self.settle_rate
             if self.gains.continuous_hops and hops < self.n_hops and h_dot >= 0.0:
@@ -372,7 +436,7 @@ class HopPhaseMachine:
         st = self.state
         hops = st[_HOPS] + 1.0 if phase == _EXTENSION else st[_HOPS]
         # the counters and flags restart; the ready flag of the entering tick predates this phase's command
-        st[_PHASE:] = (phase, tick, tick + self.timeout_ticks[phase], hops, 0.0, 0.0, 0.0, 0.0)
+        st[_PHASE:_H_DOT_LAST] = (phase, tick, tick + self.timeout_ticks[phase], hops, 0.0, 0.0, 0.0, 0.0)
         self.events.append(PhaseEvent(int(tick), PHASES[phase], 0, cause))
 
 

@@ -12,7 +12,11 @@ batch of legs), with the same arithmetic.  Per tick of length dt [s], with direc
   q = 12° and rising beyond;
 * static friction F_b = c_b·K(0, x) [N]: the rollers' preload, which grows
   with the stiffness of the active spring length (the paper: HS holds the
-  slider harder than LS).  The driver's force limit f rises at ``force_ramp``
+  slider harder than LS).  The paper measured the slider up to x_m = 70 mm
+  (``SliderParams.x_measured_max``); beyond it the law is extrapolated with a
+  scale σ (``breakaway_scale_beyond``) on the growth past x_m:
+  F_b = c_b·(K(0, x) + (σ − 1)·max(K(0, x) − K(0, x_m), 0)), continuous at x_m,
+  σ = 1 the plain extrapolation (docs/model.md).  The driver's force limit f rises at ``force_ramp``
   from each start, so the slider waits F_b / force_ramp before it moves;
 * once moving, the speed loop holds v = min(v_set, v_nl·(1 − R_s/F_stall)):
   constant while the load is light, on the DC-motor line once it saturates;
@@ -39,8 +43,13 @@ def slider_resistance(spring: VLLSAParams, slider: SliderParams, q, x, direction
 
 
 def breakaway_force(spring: VLLSAParams, slider: SliderParams, x):
-    """F_b = c_b·K(0, x), the static friction [N] to break before the slider moves."""
-    return slider.breakaway_per_stiffness * stiffness_unchecked(spring, 0.0, x)
+    """F_b = c_b·(K(0, x) + (σ − 1)·max(K(0, x) − K(0, x_m), 0)), the static friction [N] to break before the
+    slider moves (σ = ``breakaway_scale_beyond``, x_m = ``x_measured_max``: the measured law up to x_m, its
+    growth beyond scaled by σ)."""
+    stiffness = stiffness_unchecked(spring, 0.0, x)
+    beyond = stiffness - stiffness_unchecked(spring, 0.0, slider.x_measured_max)
+    beyond = beyond * (beyond > 0.0)
+    return slider.breakaway_per_stiffness * (stiffness + (slider.breakaway_scale_beyond - 1.0) * beyond)
 
 
 class _FloatOps:

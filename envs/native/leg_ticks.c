@@ -139,7 +139,12 @@ static void slider_step(const double *cfg, double *st, double dt, double x_cmd, 
   force_limit = commanded ? py_min(force_limit + ramp_dt, cfg[CFG_S_F_STALL]) : 0.0;
   double pull = spring_slider_force(g, q, x);
   double resistance = py_max(cfg[CFG_S_F_C0] + cfg[CFG_S_MU] * fabs(pull) - direction * pull, 0.0);
-  double breakaway = py_max(cfg[CFG_S_BREAKAWAY] * spring_stiffness0(g, x), resistance);
+  /* breakaway_force: the measured law up to x_m, its growth beyond scaled by sigma */
+  double stiffness = spring_stiffness0(g, x);
+  double beyond = stiffness - spring_stiffness0(g, cfg[CFG_S_X_MEASURED_MAX]);
+  beyond = beyond * (beyond > 0.0);
+  double breakaway = py_max(cfg[CFG_S_BREAKAWAY] * (stiffness + (cfg[CFG_S_BREAKAWAY_SCALE_BEYOND] - 1.0) * beyond),
+                            resistance);
   int was_moving = st[ST_SL_V] != 0.0 && !restarted;
   int moving = commanded && (was_moving || force_limit >= breakaway);
   double moving_fraction = was_moving ? 1.0 : clip((force_limit - breakaway) / ramp_dt, 0.0, 1.0);
@@ -186,21 +191,27 @@ static void enter_phase(const double *cfg, double *st, double *out, int phase) {
 
 /* HopPhaseMachine._update_single: advances st's machine; returns 1 and sets out[OUT_NEW_PHASE] on a change. */
 static int machine_update(const double *cfg, double *st, double *out, double h, double h_dot, double theta_K,
-                          int ready) {
+                          int ready, double foot_load) {
   double tick = st[ST_PM_TICK] = st[ST_PM_TICK] + 1.0;
+  double h_dot_last = st[ST_PM_H_DOT_LAST];
+  st[ST_PM_H_DOT_LAST] = h_dot;
   int p = (int)st[ST_PM_PHASE];
   int next = -1, td = 0, quiet = 0;
   if (p == PHASE_EXTENSION) {
     if (h >= cfg[CFG_H_E_REACHED]) next = PHASE_RETRACTION;
   } else if (p == PHASE_RETRACTION) {
-    if (ready) st[ST_PM_RELEASED] = 1.0;
+    if (ready || tick - st[ST_PM_START] >= cfg[CFG_WAIT_TICKS]) st[ST_PM_RELEASED] = 1.0; /* ready, or the bound */
     if (st[ST_PM_RELEASED] != 0.0) {
       if (h <= cfg[CFG_H_R_REACHED]) next = PHASE_EXTEND_BACK;
       else if (theta_K >= cfg[CFG_KNEE_LIMIT]) next = PHASE_EXTEND_BACK;
     }
   } else if (p == PHASE_EXTEND_BACK) {
     if (h_dot > cfg[CFG_ARM_RATE]) st[ST_PM_ARMED] = 1.0;
-    td = st[ST_PM_ARMED] != 0.0 && h <= cfg[CFG_TD_DEPTH] && h_dot <= cfg[CFG_TD_RATE];
+    if (cfg[CFG_TD_CURRENT] != 0.0) /* shortened against an external load (the ground) */
+      td = st[ST_PM_ARMED] != 0.0 && h_dot <= cfg[CFG_TD_RATE] && theta_K >= cfg[CFG_KNEE_CLEAR] &&
+           foot_load - cfg[CFG_TD_MASS_RATE] * (h_dot - h_dot_last) >= cfg[CFG_TD_LOAD];
+    else /* compressed and shortening (joints only) */
+      td = st[ST_PM_ARMED] != 0.0 && h <= cfg[CFG_TD_DEPTH] && h_dot <= cfg[CFG_TD_RATE];
   } else if (p == PHASE_LANDING) {
     quiet = fabs(h_dot) < cfg[CFG_SETTLE_RATE];
     if (cfg[CFG_CONTINUOUS_HOPS] != 0.0 && st[ST_PM_HOPS] < cfg[CFG_N_HOPS] && h_dot >= 0.0) next = PHASE_EXTENSION;
@@ -327,17 +338,21 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
   double j00 = c_t + c_s, j10 = -s_t - s_s, j01 = -c_s, j11 = s_s;
   double fd = s_t + s_s, fh = c_t + c_s;
   double fd_dot = j00 * dtheta_H - c_s * dtheta_K, fh_dot = j10 * dtheta_H + s_s * dtheta_K;
-  if (!isfinite(fh + fh_dot + theta_K)) return STATUS_CONTROLLER_INPUT;
-  double saved[N_MACHINE]; /* the machine's slots: the only state changed before the torque check */
-  memcpy(saved, st + ST_PM_TICK, sizeof saved);
-  out[OUT_NEW_PHASE] = -1.0;
-  int changed = machine_update(cfg, st, out, fh, fh_dot, theta_K, ready);
   /* HopController.vllsa_knee_torque: the controller's nominal spring */
   double tau_est = 0.0;
   if (cfg[CFG_C_CONNECTED] != 0.0) {
     double q = py_min(py_max((theta_K - cfg[CFG_C_THETA0]) / cfg[CFG_C_I], 0.0), cfg[CFG_C_Q_MAX]);
     tau_est = spring_torque(cfg + CFG_C_SPRING, q, slider_x) / cfg[CFG_C_I];
   }
+  /* HopController.foot_load: the drives' foot force along h from the measured currents */
+  double load_hip = cfg[CFG_C_K_T_HIP] * in[SENS_CURRENT_HIP];
+  double load_knee = cfg[CFG_C_K_T_KNEE] * in[SENS_CURRENT_KNEE] + tau_est;
+  double foot_load = (j00 * load_knee - j01 * load_hip) / (j00 * j11 - j10 * j01);
+  if (!isfinite(fh + fh_dot + theta_K + foot_load)) return STATUS_CONTROLLER_INPUT;
+  double saved[N_MACHINE]; /* the machine's slots: the only state changed before the torque check */
+  memcpy(saved, st + ST_PM_TICK, sizeof saved);
+  out[OUT_NEW_PHASE] = -1.0;
+  int changed = machine_update(cfg, st, out, fh, fh_dot, theta_K, ready, foot_load);
   /* HopPhaseMachine.r_d, kp, kd, contact; VirtualModelController.torques_single */
   int p = (int)st[ST_PM_PHASE];
   int target = (p == PHASE_RETRACTION && st[ST_PM_RELEASED] == 0.0) ? PHASE_EXTENSION : p;
