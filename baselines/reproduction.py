@@ -11,8 +11,9 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 from vllsa_gym.baselines.bench import percent_change
-from vllsa_gym.params import JointMotorParams
-from vllsa_gym.phases import PhaseDetectorParams
+from vllsa_gym.hop_controller import hs_ls_switch_time, retraction_bound
+from vllsa_gym.params import JointMotorParams, RobotParams
+from vllsa_gym.vmc import BOOM_GAINS
 
 IN_PLACE = "vllsa_gym/InPlaceHop-v0"
 BOOM = "vllsa_gym/BoomHop-v0"
@@ -104,14 +105,17 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("ω_nl −25 %", {"joint_motor": {"omega_nl": 0.75 * JointMotorParams().omega_nl}}),
     ("ω_nl +25 %", {"joint_motor": {"omega_nl": 1.25 * JointMotorParams().omega_nl}}),
     ("flexion knee reading", {"knee_reading": "flexion"}),
-    ("retraction bound −25 %", {"phase_detector": {"retraction_timeout": 0.75 * PhaseDetectorParams().retraction_timeout}}),
-    ("retraction bound +25 %", {"phase_detector": {"retraction_timeout": 1.25 * PhaseDetectorParams().retraction_timeout}}),
+    ("retraction bound −25 %", {"phase_detector": {"retraction_scale": 0.75}}),
+    ("retraction bound +25 %", {"phase_detector": {"retraction_scale": 1.25}}),
+    ("slider friction beyond 70 mm −50 %", {"slider": {"breakaway_scale_beyond": 0.5}}),
+    ("slider friction beyond 70 mm +50 %", {"slider": {"breakaway_scale_beyond": 1.5}}),
+    ("joints-only touchdown", {"phase_detector": {"touchdown": "joints"}}),
 )
 """The model variants of the sensitivity table: (label, env keyword arguments); the default model is the 48 V
-bus, the datasheet's ω_nl, the offset knee reading and the 0.3 s retraction bound."""
-NOT_VARIED = ("slider friction beyond 70 mm ±50 % (the slider model has no separate law outside the paper's "
-              "measured 35-70 mm yet, so there is nothing to vary)",)
-"""Variants the issue asks for that the model cannot express yet."""
+bus, the datasheet's ω_nl, the offset knee reading, the retraction bound derived from the slider model, the
+measured breakaway law extrapolated beyond 70 mm and touchdown from the motor current."""
+NOT_VARIED: tuple[str, ...] = ()
+"""Variants the issue asks for that the model cannot express yet (none)."""
 
 
 OBSTACLE_SWEEP = (0.06, 0.12, 0.18, 0.24, 0.30)
@@ -160,7 +164,9 @@ def sensitivity_table(default: list[Claim], variants: dict[str, list[Claim]]) ->
     labels = list(variants)
     lines = ["## Sensitivity", "",
              "Whether each claim holds on the default model (48 V bus, datasheet ω_nl, knee reading θ_K = flexion"
-             " − 27.27°, 0.3 s retraction bound) and with one choice changed at a time (all modes alike).", "",
+             " − 27.27°, retraction bound derived from the slider model, the slider's breakaway law extrapolated"
+             " beyond 70 mm, touchdown from the motor current) and with one choice changed at a time (all modes"
+             " alike).", "",
              "| claim | default | " + " | ".join(labels) + " |",
              "| --- | --- | " + " | ".join("---" for _ in labels) + " |"]
     mark = {True: "yes", False: "no"}
@@ -169,7 +175,8 @@ def sensitivity_table(default: list[Claim], variants: dict[str, list[Claim]]) ->
         lines.append(f"| {claim.statement} | {mark[claim.holds]} | " + " | ".join(cells) + " |")
     lines.append("| **claims holding** | **" + str(sum(c.holds for c in default)) + "** | "
                  + " | ".join(f"**{sum(c.holds for c in variants[label])}**" for label in labels) + " |")
-    lines += ["", "Not varied: " + "; ".join(NOT_VARIED) + "."]
+    if NOT_VARIED:
+        lines += ["", "Not varied: " + "; ".join(NOT_VARIED) + "."]
     return "\n".join(lines) + "\n"
 
 
@@ -243,12 +250,18 @@ def why(summary: dict) -> str:
         rows = summary[BOOM]
         cleared = ", ".join(f"{m} {100 * rows[m].get('cleared', 0.0):.0f} %" for m in MODES)
         stance = rows["cHS"]["peak_power"]["stance"]["knee"]
+        switch, bound = hs_ls_switch_time(BOOM_GAINS, RobotParams()), retraction_bound(BOOM_GAINS)
+        vs_retract = percent_change(rows["VS"]["peak_power"]["retraction"]["knee"],
+                                    rows["cHS"]["peak_power"]["retraction"]["knee"])
         out += ["",
                 f"* **The boom** (cleared: {cleared}). No mode reaches the obstacle at 1.5 m of arc: with the Fig. 7"
                 " set-points and no foot placement the leg hops nearly in place (the paper gives no forward gait;"
-                " `docs/model.md`), so the cleared / not-cleared claims do not test the stiffness modes, and the VS"
-                " leg, waiting for its switch at the boom's longer HS→LS stroke (65 → 11 N·m/rad), hardly retracts"
-                " (hence its −90 % retraction peak and its slider share).",
+                " `docs/model.md`), so the cleared / not-cleared claims do not test the stiffness modes. The VS"
+                " leg waits for its switch at the boom's longer HS→LS stroke (65 → 11 N·m/rad, the slider at 98 mm,"
+                f" beyond the paper's measured 35-70 mm): the slider model takes {switch:.2f} s for it at h_e"
+                f" (retraction bound {bound:.2f} s), longer than a flight, so it lands before it tucks (hence its"
+                f" retraction peak, {vs_retract:+.0f} % against cHS, and its slider share); the sensitivity table's"
+                " slider-friction rows move that switch.",
                 f"* **Stance power on the boom.** cHS's knee peaks at {stance:.0f} W in stance, so VS's change"
                 " relative to it is undefined (nan) or meaningless."]
     out += ["", "The modelling choices behind this are in `docs/model.md`."]

@@ -71,6 +71,7 @@ as in-place.
 | ``params`` | ``RobotParams()`` | the robot's calibrated parameters |
 | ``knee_reading`` | None: ``params.leg``'s, ``"offset"`` | how the paper's knee angle is read: ``"offset"`` θ_K = flexion − 27.27° (Table I's 110° stop at Fig. 6's h_r), ``"flexion"`` θ_K = flexion (the reading before); sets ``params.leg.knee_offset`` (docs/model.md, "The knee-angle reading") |
 | ``joint_motor`` | None | overrides of both joint drives' :class:`~vllsa_gym.params.JointMotorParams` fields, e.g. ``{"V_bus": 24.0}`` (the bus voltage, default 48 V) or ``{"omega_nl": 17.7}`` [SI] (docs/model.md, "Joint motors") |
+| ``slider`` | None | overrides of the slider drive's :class:`~vllsa_gym.params.SliderParams` fields, e.g. ``{"breakaway_scale_beyond": 1.5}`` (the breakaway friction's growth beyond the measured 70 mm × 1.5; docs/model.md, "The slider beyond 70 mm") |
 | ``phase_detector`` | None | overrides of :class:`~vllsa_gym.phases.PhaseDetectorParams` fields, e.g. ``{"touchdown": "joints"}`` (the joints-only touchdown detector; default ``"current"``), ``{"retraction_scale": 1.25}`` (the derived retraction bound × 1.25) or ``{"retraction_timeout": 0.375}`` [s] (an explicit bound) |
 | ``obstacle_height`` | None: the paper's 0.24 m | the boom's obstacle height [m], in (0, 1] m (BoomHop only); the bench's obstacle sweep varies it |
 | ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad] in the paper's reading; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); with ``knee_reading="flexion"``, ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
@@ -147,7 +148,7 @@ class LegHopEnv(MujocoAttributes, gym.Env):
                  lift_weight: float = 1.0, progress_weight: float = 1.0, clearance_bonus: float = 1.0,
                  collision_penalty: float = 1.0, sim2real: Sim2RealOptions | None = None,
                  params: RobotParams | None = None, knee_range: tuple[float, float] | None = None,
-                 knee_reading: str | None = None, joint_motor: dict | None = None,
+                 knee_reading: str | None = None, joint_motor: dict | None = None, slider: dict | None = None,
                  phase_detector: dict | None = None, obstacle_height: float | None = None,
                  record_ticks: bool = False, native_tick: bool | None = None, render_mode: str | None = None,
                  width: int = 640, height: int = 480, **unknown):
@@ -172,6 +173,8 @@ class LegHopEnv(MujocoAttributes, gym.Env):
             hip, knee = (with_overrides(m, **_overrides("joint_motor", joint_motor))
                          for m in (self.params.hip_motor, self.params.knee_motor))
             self.params = replace(self.params, hip_motor=hip, knee_motor=knee)
+        if slider is not None:
+            self.params = replace(self.params, slider=with_overrides(self.params.slider, **_overrides("slider", slider)))
         detector = with_overrides(PhaseDetectorParams(), **_overrides("phase_detector", phase_detector or {}))
         if knee_range is not None:
             lo, hi = check_range("knee_range", knee_range, 0.0, np.pi)

@@ -311,12 +311,10 @@ def _zoo_policy() -> LoadedPolicy:
 
 
 @pytest.mark.parametrize("make_policy", [
-    # VS on the datasheet-motor model: every phase change within a tick (RETRACTION one tick late on the bus,
-    # most likely as h_e is read from 1e-4 rad encoder steps; not isolated), but its 0.3 s wait at h_e turns
-    # that into a lift 1.35 % above the env's (0.4804 against 0.4740 m); open in docs/model.md until the
-    # wait's bound is derived
-    pytest.param(lambda: LoadedPolicy("vs", VsPolicy(), "binary", decimation=20),
-                 marks=pytest.mark.xfail(strict=True, reason="VS lift 1.35 % above the env's on the bus")),
+    # VS: its wait at h_e now ends when the slider arrives, before the retraction bound derived from the slider
+    # model (with the round 0.3 s bound it ended on the bound, and a RETRACTION one tick late on the bus turned
+    # into a lift 1.35 % above the env's); touchdown from the currents of the CAN feedback, as in the env
+    lambda: LoadedPolicy("vs", VsPolicy(), "binary", decimation=20),
     lambda: LoadedPolicy("chs", ConstantPolicy(1), "binary", decimation=20),
     _zoo_policy,
 ], ids=["vs", "chs", "zoo-ppo-inplace-binary-e20"])

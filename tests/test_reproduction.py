@@ -22,7 +22,12 @@ def test_sensitivity_table_marks_each_claim_per_variant_and_counts():
     assert "| claim | default | 24 V bus | flexion knee reading |" in text
     assert "| a | yes | no | yes |" in text and "| b | no | no | yes |" in text
     assert "| **claims holding** | **1** | **0** | **2** |" in text
-    assert NOT_VARIED[0].split(" (")[0] in text
+    assert NOT_VARIED == () and "Not varied" not in text  # every variant the issue asks for is in the table
+
+
+def test_slider_friction_beyond_70_mm_is_a_variant_both_ways():
+    scales = {kwargs["slider"]["breakaway_scale_beyond"] for _, kwargs in VARIANTS if "slider" in kwargs}
+    assert scales == {0.5, 1.5}
 
 
 def test_variants_are_valid_env_keywords():

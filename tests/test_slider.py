@@ -1,5 +1,6 @@
 """Slider drive: switching times and power against Fig. 4c-d and Table II, and its mechanics."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -114,3 +115,37 @@ def test_reset_clears_state_and_energy():
         drive.step(1e-3, 0.07, 0.0)
     drive.reset(0.05)
     assert float(drive.state.x) == 0.05 and float(drive.energy) == 0.0 and float(drive.state.v) == 0.0
+
+
+# -- beyond the measured range (x > 70 mm) ---------------------------------------------------------------
+
+
+def test_breakaway_law_beyond_70_mm_scales_only_the_extrapolated_growth():
+    spring, base = VLLSAParams(), SliderParams()
+    x = np.linspace(0.02, 0.14, 121)
+    for sigma in (0.5, 1.5):
+        scaled = dataclasses.replace(base, breakaway_scale_beyond=sigma)
+        inside, beyond = x <= base.x_measured_max, x > base.x_measured_max
+        assert np.array_equal(breakaway_force(spring, scaled, x[inside]), breakaway_force(spring, base, x[inside]))
+        at_edge = float(breakaway_force(spring, base, base.x_measured_max))
+        growth = breakaway_force(spring, base, x[beyond]) - at_edge
+        assert np.allclose(breakaway_force(spring, scaled, x[beyond]) - at_edge, sigma * growth, rtol=1e-12)
+    assert float(breakaway_force(spring, base, 0.0984)) == pytest.approx(
+        base.breakaway_per_stiffness * float(stiffness_unchecked(spring, 0.0, 0.0984)))  # σ = 1: as measured
+
+
+def test_boom_switch_moves_with_the_friction_beyond_70_mm_and_fig4c_does_not():
+    spring, base = VLLSAParams(), SliderParams()
+    q = math.radians(7.1)  # the boom's extension, q_e
+    times = [float(switching_run(spring, dataclasses.replace(base, breakaway_scale_beyond=s), 0.0984, 0.0379, q)[0])
+             for s in (0.5, 1.0, 1.5)]
+    assert times[0] < times[1] < times[2]
+    fig4c = [float(switching_run(spring, dataclasses.replace(base, breakaway_scale_beyond=s), 0.070, 0.035, q)[0])
+             for s in (0.5, 1.5)]
+    assert fig4c[0] == fig4c[1]  # the calibrated range is untouched
+
+
+def test_bad_slider_values_are_one_line():
+    with pytest.raises(ValueError, match=r"^SliderParams.breakaway_scale_beyond=-0.5 is invalid; valid: a finite "
+                                         r"number >= 0$"):
+        SliderParams(breakaway_scale_beyond=-0.5)

@@ -170,6 +170,13 @@ class SliderParams:
     breakaway_scale_beyond: float = 1.0
     """σ, scale of the breakaway friction's growth beyond ``x_measured_max`` [-] (1: the measured law
     extrapolated; the sensitivity table varies it ±50 %)."""
+
+    def __post_init__(self):
+        for name in ("x_measured_max", "breakaway_scale_beyond"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value < 0:
+                raise ValueError(f"SliderParams.{name}={value!r} is invalid; valid: a finite number >= 0")
     tolerance: float = 0.2 * _MM
     """Position error below which the slider counts as arrived [m] (chosen)."""
 

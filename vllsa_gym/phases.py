@@ -142,6 +142,11 @@ class PhaseDetectorParams:
     td_force_weights: float = 2.0
     """Touchdown (``"current"``): external load F̂_ext at least this many times the robot's weight M_1·g [-]
     (2: 75 N; in flight the estimate stays below 47 N, a landing's impact exceeds 180 N in its first 2 ms)."""
+    td_extend_speed: float = 2.0
+    """Touchdown (``"current"``): the leg extends at most this fast, ḣ ≤ this [m/s].  The flight model F̂_h = m_h·ḧ
+    leaves out the velocity-product (Coriolis, centrifugal) terms, which grow as ḣ²: 80 N at the 7 m/s of an
+    unloaded push in the air (in-place VS), about 7 N at 2 m/s; the foot hitting the ground stops the
+    extension within 2-3 ms."""
     td_leg_mass: float = 0.21
     """Touchdown (``"current"``): m_h, the leg's apparent mass along h in flight [kg]: the least-squares fit of
     F̂_h = m_h·ḧ over the free-flight ticks of the four modes (docs/model.md)."""
@@ -247,6 +252,7 @@ class HopPhaseMachine:
         self.td_rate = -det.td_speed  # ... and h_dot <= this [m/s]
         self.arm_rate = det.arm_speed
         self.td_current = det.touchdown == "current"
+        self.td_extend_rate = det.td_extend_speed  # "current": ḣ at most this [m/s] (the flight model's range)
         self.td_load = det.td_force_weights * leg.M1 * leg.g  # "current": F̂_ext >= this [N] ...
         self.td_mass_rate = det.td_leg_mass / self.dt  # ... with F̂_ext = foot_load − this·(ḣ − ḣ_last) [kg/s]
         self.settle_rate = det.settle_speed
@@ -405,8 +411,8 @@ class HopPhaseMachine:
             if h_dot > self.arm_rate and not armed:
                 st[_ARMED] = armed = 1.0
             if self.td_current:  # shortened against an external load (the ground)
-                td = (armed and h_dot <= self.td_rate and theta_K >= self.knee_clear
-                      and foot_load - self.td_mass_rate * (h_dot - h_dot_last) >= self.td_load)
+                td = armed and h_dot <= self.td_extend_rate and theta_K >= self.knee_clear and \
+                    foot_load - self.td_mass_rate * (h_dot - h_dot_last) >= self.td_load
             else:  # compressed and shortening (joints only)
                 td = armed and h <= self.td_depth and h_dot <= self.td_rate
         elif p == _LANDING:

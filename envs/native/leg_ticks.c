@@ -208,7 +208,7 @@ static int machine_update(const double *cfg, double *st, double *out, double h, 
   } else if (p == PHASE_EXTEND_BACK) {
     if (h_dot > cfg[CFG_ARM_RATE]) st[ST_PM_ARMED] = 1.0;
     if (cfg[CFG_TD_CURRENT] != 0.0) /* shortened against an external load (the ground) */
-      td = st[ST_PM_ARMED] != 0.0 && h_dot <= cfg[CFG_TD_RATE] && theta_K >= cfg[CFG_KNEE_CLEAR] &&
+      td = st[ST_PM_ARMED] != 0.0 && h_dot <= cfg[CFG_TD_EXTEND_RATE] && theta_K >= cfg[CFG_KNEE_CLEAR] &&
            foot_load - cfg[CFG_TD_MASS_RATE] * (h_dot - h_dot_last) >= cfg[CFG_TD_LOAD];
     else /* compressed and shortening (joints only) */
       td = st[ST_PM_ARMED] != 0.0 && h <= cfg[CFG_TD_DEPTH] && h_dot <= cfg[CFG_TD_RATE];
