@@ -235,8 +235,11 @@ def why(summary: dict) -> str:
         retract = {m: rows[m]["peak_power"]["retraction"]["knee"] for m in MODES}
         out += ["",
                 f"* **In place** the hip rises {rise}. The modes differ in the push-off, where the knee motor meets"
-                " its torque–speed envelope and the spring's torque adds to the jump, and in the tuck. VS's gain"
-                " over dMD is smaller than the paper's.",
+                " its torque–speed envelope and the spring's torque adds to the jump, and in the tuck, which the"
+                " VS leg starts later in its flight, after waiting at h_e for its HS→LS switch (VS's foot"
+                f" lift {percent_change(rows['VS']['lift_mean'], rows['dMD']['lift_mean']):+.1f} % over dMD,"
+                f" {percent_change(rows['VS']['lift_mean'], rows['cHS']['lift_mean']):+.1f} % over cHS; the paper:"
+                " +37.8 %, +17.4 %).",
                 f"* **Energy order.** VS's slider switches twice a hop (HS→LS in the air, back in stance) and draws"
                 f" {slider['VS']:.1f} J against {slider['cHS']:.1f} J for a constant mode"
                 f" ({100 * rows['VS']['slider_share']:.1f} % of VS's energy; the paper: 2.2 %), which puts VS's total"
@@ -254,8 +257,8 @@ def why(summary: dict) -> str:
         vs_retract = percent_change(rows["VS"]["peak_power"]["retraction"]["knee"],
                                     rows["cHS"]["peak_power"]["retraction"]["knee"])
         out += ["",
-                f"* **The boom** (cleared: {cleared}). No mode reaches the obstacle at 1.5 m of arc: with the Fig. 7"
-                " set-points and no foot placement the leg hops nearly in place (the paper gives no forward gait;"
+                f"* **The boom** (cleared: {cleared}). No mode clears the obstacle at 1.5 m of arc: with the Fig. 7"
+                " set-points and no foot placement the leg does not place its hops (the paper gives no forward gait;"
                 " `docs/model.md`), so the cleared / not-cleared claims do not test the stiffness modes. The VS"
                 " leg waits for its switch at the boom's longer HS→LS stroke (65 → 11 N·m/rad, the slider at 98 mm,"
                 f" beyond the paper's measured 35-70 mm): the slider model takes {switch:.2f} s for it at h_e"
