@@ -347,6 +347,14 @@ def test_joint_motor_and_phase_detector_keywords_reach_the_plant_and_the_machine
     (dict(phase_detector={"retraction_timeout": -1.0}),
      r"PhaseDetectorParams.retraction_timeout=-1.0 is invalid; valid: a number > 0"),
     (dict(phase_detector="slow"), r"phase_detector='slow' is not valid; valid: a dict"),
+    (dict(phase_detector={"touchdown": "contact"}),
+     r"PhaseDetectorParams.touchdown='contact' is invalid; valid: 'current' or 'joints'"),
+    (dict(phase_detector={"retraction_scale": "x"}),
+     r"PhaseDetectorParams.retraction_scale='x' is invalid; valid: a number > 0"),
+    (dict(slider={"breakaway_scale_beyond": -1.0}),
+     r"SliderParams.breakaway_scale_beyond=-1.0 is invalid; valid: a finite number >= 0"),
+    (dict(slider={"friction": 1.0}), r"unknown parameter\(s\) \['friction'\] for SliderParams; valid: \["),
+    (dict(slider=0.5), r"slider=0.5 is not valid; valid: a dict of field names to values"),
 ])
 def test_bad_motor_and_detector_keywords_are_one_clear_error(kwargs, message):
     with pytest.raises(ValueError, match=message):

@@ -114,6 +114,15 @@ def test_kernel_equals_the_python_tick_over_whole_hops():
     assert any(entry[2] for entry in log if len(entry) == 5)  # the last hop settled: terminated
 
 
+@pytest.mark.parametrize("env_id", [INPLACE, BOOM])
+def test_kernel_equals_the_python_tick_with_the_joints_detector_and_the_slider_beyond_70_mm(env_id):
+    # the joints-only touchdown, a scaled retraction bound and the breakaway law beyond 70 mm scaled
+    log = assert_same(env_id, steps=100, action_mode="binary", decimation=11, max_time=1.5, settle_time=0.05,
+                      phase_detector={"touchdown": "joints", "retraction_scale": 0.75},
+                      slider={"breakaway_scale_beyond": 1.5})
+    assert any(phase == "LANDING" for entry in log for _, phase in entry[-1]["events"])
+
+
 def test_kernel_equals_the_python_tick_without_settling():
     # reset and jump command queue two events before the first tick
     log = assert_same(INPLACE, steps=30, settle_time=0.0, max_time=0.3, decimation=9)
