@@ -194,3 +194,22 @@ def test_in_place_vs_waits_for_its_slider_not_for_the_bound():
     target = trace["slider_target"][start:]
     arrived = start + int(np.flatnonzero(np.abs(trace["slider_x"][start:] - target) <= 2e-4)[0])
     assert arrived - start < round(bound / DT)
+
+
+@pytest.mark.parametrize("env_id", ENVS)
+def test_leg_mass_is_the_fit_of_the_drives_force_to_the_flight_acceleration(env_id):
+    # in the air F̂_ext = 0: F̂_h = m_h·ḧ over the free-flight EXTEND_BACK ticks (cHS), as the docs derive m_h;
+    # free: no contact and the knee off its extension stop
+    trace, _ = episode(env_id, "cHS")
+    ctl = HopController("in_place")
+    free = (trace["phase"] == Phase.EXTEND_BACK) & (trace["contact"] == 0) & (trace["theta_K"] >= ctl.machine.knee_clear)
+    loads, accelerations, h_dot_last = [], [], None
+    for k in range(len(trace["t"])):
+        s = ctl.vmc.foot_state_single(*(float(trace[n][k]) for n in ("theta_H", "theta_K", "dtheta_H", "dtheta_K")))
+        if h_dot_last is not None and free[k] and free[k - 1]:
+            currents = trace["tau_hip"][k] / ctl.k_t_hip, trace["tau_knee"][k] / ctl.k_t_knee
+            loads.append(ctl.foot_load(s, *currents, float(trace["tau_vllsa"][k])))
+            accelerations.append((s.h_dot - h_dot_last) / DT)
+        h_dot_last = s.h_dot
+    a, f = np.array(accelerations), np.array(loads)
+    assert (a @ f) / (a @ a) == pytest.approx(PhaseDetectorParams().td_leg_mass, rel=0.15)  # 0.22 / 0.19 kg

@@ -40,15 +40,17 @@ force from the motor currents of their CAN feedback.
 * Touchdown detector (``PhaseDetectorParams.touchdown``).  In EXTEND_BACK the
   VMC pushes the foot toward h_e in the air.  The detector arms once the leg
   has started to re-extend (ḣ > 0: at the start of the phase the leg is still
-  moving up from the retraction).  ``"current"`` (default): it then fires when
-  the leg is shortened (−ḣ ≥ ``td_speed``) against an external load: the foot
-  force the drives apply, F̂_h (from the measured motor currents and the
-  spring model, the ``foot_load`` input), minus what the leg's own inertia
-  needs for its measured acceleration, F̂_ext = F̂_h − m_h·ḧ (ḧ the change of ḣ
-  over the last tick), is at least ``td_force_weights``·M_1·g.  In free fall
-  the leg is weightless in the hip's frame, so nothing but the ground makes
-  F̂_ext large; the lightly damped boom PD's ringing shortens the leg at up to
-  5 m/s in the air but pulls the foot up while doing so.  ``"joints"`` (the
+  moving up from the retraction).  ``"current"`` (default): it then fires on
+  an external load: the foot force the drives apply, F̂_h (from the measured
+  motor currents and the spring model, the ``foot_load`` input), minus what
+  the leg's own inertia needs for its measured acceleration, F̂_ext = F̂_h −
+  m_h·ḧ (ḧ the change of ḣ over the last tick), is at least
+  ``td_force_weights``·M_1·g, while the leg extends slower than
+  ``td_extend_speed`` (the range of that flight model) and the knee is off
+  its extension stop (the stop's reaction is a load too).  In free fall the
+  leg is weightless in the hip's frame, so nothing but the ground makes F̂_ext
+  large; the lightly damped boom PD's ringing shortens the leg at up to 5 m/s
+  in the air but pulls the foot up while doing so.  ``"joints"`` (the
   detector before, from the encoders alone): compressed at least
   ``td_compression`` below h_e *and* shortening faster than ``td_speed``.
   Either needs the conditions for ``td_confirm_time`` in a row.  Thresholds
@@ -134,9 +136,9 @@ class PhaseDetectorParams:
     knee_limit_margin: float = 2 * _DEG
     """RETRACTION ends when θ_K ≥ θ_K,max − this [rad] (the knee stop)."""
     td_compression: float = 0.015
-    """Touchdown: compression h_e − h at least this [m]."""
+    """Touchdown (``"joints"``): compression h_e − h at least this [m]."""
     td_speed: float = 0.2
-    """Touchdown: shortening speed −ḣ at least this [m/s]."""
+    """Touchdown (``"joints"``): shortening speed −ḣ at least this [m/s]."""
     td_confirm_time: float = 0.002
     """Touchdown: the conditions for this long in a row [s]."""
     td_force_weights: float = 2.0
