@@ -143,7 +143,8 @@ class PhaseDetectorParams:
     """Touchdown: the conditions for this long in a row [s]."""
     td_force_weights: float = 2.0
     """Touchdown (``"current"``): external load F̂_ext at least this many times the robot's weight M_1·g [-]
-    (2: 75 N; in flight the estimate stays below 47 N, a landing's impact exceeds 180 N in its first 2 ms)."""
+    (2: 75 N; in free flight the estimate stays below 61 N on the boom, 16 N in place, and a contact's impact
+    exceeds 138 N within its first 2 ms, docs/model.md)."""
     td_extend_speed: float = 2.0
     """Touchdown (``"current"``): the leg extends at most this fast, ḣ ≤ this [m/s].  The flight model F̂_h = m_h·ḧ
     leaves out the velocity-product (Coriolis, centrifugal) terms, which grow as ḣ²: 80 N at the 7 m/s of an
