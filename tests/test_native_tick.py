@@ -109,7 +109,7 @@ def test_kernel_draws_the_noise_the_python_tick_draws():
 @pytest.mark.slow
 def test_kernel_equals_the_python_tick_over_whole_hops():
     log = assert_same(BOOM, steps=150, **RETRACT, action_mode="binary", decimation=7, gait=None)
-    lifts = log[-1][-1]["hop_lifts"]
+    lifts = max((entry[-1]["hop_lifts"] for entry in log), key=len)  # of the episode with the most hops
     assert len(lifts) >= 2 and min(lifts) > 0.05  # landings, with their lifts, went through the kernel
     log = assert_same(INPLACE, steps=100, action_mode="levels", decimation=33)
     assert any(entry[2] for entry in log if len(entry) == 5)  # the last hop settled: terminated
@@ -127,6 +127,15 @@ def test_kernel_equals_the_python_tick_in_the_forward_gait():
     events = [event for entry in log_py for event in entry[-1]["events"]]
     assert sum(phase == "RETRACTION" for _, phase in events) >= 4  # lift-offs (plans) in the compared run
     assert sum(phase == "LANDING" for _, phase in events) >= 2  # touchdowns (no-slip paths)
+
+
+@pytest.mark.parametrize("env_id", [INPLACE, BOOM])
+def test_kernel_equals_the_python_tick_with_the_joints_detector_and_the_slider_beyond_70_mm(env_id):
+    # the joints-only touchdown, a scaled retraction bound and the breakaway law beyond 70 mm scaled
+    log = assert_same(env_id, steps=100, action_mode="binary", decimation=11, max_time=1.5, settle_time=0.05,
+                      phase_detector={"touchdown": "joints", "retraction_scale": 0.75},
+                      slider={"breakaway_scale_beyond": 1.5})
+    assert any(phase == "LANDING" for entry in log for _, phase in entry[-1]["events"])
 
 
 def test_kernel_equals_the_python_tick_without_settling():

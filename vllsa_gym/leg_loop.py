@@ -30,7 +30,7 @@ Per tick the caller does::
 
     if loop.jump_due: loop.command_jump()
     if loop.decision_due: loop.decide(targets_of(policy(observation)))
-    out = loop.control(theta_H, theta_K, dtheta_H, dtheta_K, slider_x)   # torques [N·m]
+    out = loop.control(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, current_hip, current_knee)  # [N·m]
     ... send out.tau_hip, out.tau_knee and loop.slider_target to the leg ...
     lift = loop.finish_tick(foot_height)   # after the plant moved; [m] when a hop landed
 """
@@ -158,19 +158,22 @@ class LegLoop:
         return decided != 0.0 and abs(slider_x - target) <= self.tolerance
 
     def control(self, theta_H: float, theta_K: float, dtheta_H: float, dtheta_K: float,
-                slider_x: float) -> TickOutput:
-        """The controller's tick on the measured joints [rad, rad/s] and slider [m], with the decision's
-        target offset of the current phase (plus the gait's) and the ready rule; returns the torques.  A phase
-        change of this tick goes to the gait with the foot state the controller measured."""
+                slider_x: float, current_hip: float = 0.0, current_knee: float = 0.0) -> TickOutput:
+        """The controller's tick on the measured joints [rad, rad/s], slider [m] and motor currents [A] (the
+        touchdown detector's load), with the decision's target offset of the current phase (plus the gait's)
+        and the ready rule; returns the torques.  A phase change of this tick goes to the gait with the foot
+        state the controller measured."""
         ctl = self.controller
         tick, _, _, dh_extend, dh_retract, dd, _ = self.state.tolist()
         machine, gait = ctl.machine, self.gait
         phase = machine.phase
         off_d, off_h = phase_offset(phase, dd, dh_extend, dh_retract)
         if gait is None:
-            return ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), (off_d, off_h))
+            return ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), (off_d, off_h),
+                            current_hip, current_knee)
         off_d = off_d + gait.offset(phase, tick)
-        out = ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), (off_d, off_h))
+        out = ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), (off_d, off_h),
+                       current_hip, current_knee)
         entered = machine.phase
         if entered != phase:
             s = ctl.vmc.foot_state_single(theta_H, theta_K, dtheta_H, dtheta_K)
