@@ -89,8 +89,12 @@ def check_pairing(algo: str, action_mode: str) -> None:
                                f"action modes {list(ALGO_MODES[algo])}")
 
 
-def load_hyperparams(algo: str, env_id: str, folder: Path = HYPERPARAMS_DIR) -> Hyperparams:
-    """The zoo entry of ``env_id`` in ``folder/<algo>.yml``, pre-processed like rl-zoo3 does."""
+def load_hyperparams(algo: str, env_id: str, folder: Path = HYPERPARAMS_DIR, overrides: dict | None = None) -> Hyperparams:
+    """The zoo entry of ``env_id`` in ``folder/<algo>.yml``, pre-processed like rl-zoo3 does.
+
+    ``overrides`` (a sweep point, e.g. ``{"learning_rate": 1e-3}``) replace or add keys of the entry
+    before it is processed; each must be a zoo key or an argument of the algorithm's constructor.
+    """
     import yaml
 
     check_algo(algo)
@@ -102,7 +106,7 @@ def load_hyperparams(algo: str, env_id: str, folder: Path = HYPERPARAMS_DIR) -> 
     if not isinstance(table, dict) or env_id not in table:
         keys = sorted(table) if isinstance(table, dict) else []
         raise AgentConfigError(f"{path} has no entry for env {env_id!r}; it has {keys}")
-    raw = dict(table[env_id])
+    raw = {**table[env_id], **check_overrides(algo, overrides or {})}
     bad = [k for k in raw if k in UNSUPPORTED_ZOO_KEYS]
     if bad:
         raise AgentConfigError(f"{path}:{env_id} uses zoo key(s) {bad} that vllsa train does not implement; "
@@ -113,6 +117,25 @@ def load_hyperparams(algo: str, env_id: str, folder: Path = HYPERPARAMS_DIR) -> 
     return Hyperparams(n_envs=int(raw.get("n_envs", 1)), n_timesteps=int(float(raw["n_timesteps"])),
                        policy=str(raw.get("policy", "MlpPolicy")), normalize=_normalize(raw.get("normalize", False), path),
                        policy_kwargs=_policy_kwargs(raw.get("policy_kwargs", {}), path), algo_kwargs=kwargs, raw=raw)
+
+
+def hyperparameter_names(algo: str) -> list[str]:
+    """The keys a sweep may set for ``algo``: ``normalize``, ``policy_kwargs`` and the constructor's arguments
+    (``n_envs`` and ``n_timesteps`` have their own options, ``--n-envs`` and ``--timesteps``)."""
+    import inspect
+
+    skip = {"self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model"}
+    params = inspect.signature(algo_class(algo).__init__).parameters
+    return sorted(set(ZOO_ONLY_KEYS) - {"policy", "n_envs", "n_timesteps"} | {k for k in params if k not in skip})
+
+
+def check_overrides(algo: str, overrides: dict) -> dict:
+    """``overrides`` if every key is a hyper-parameter of ``algo``; AgentConfigError naming the bad key."""
+    valid = hyperparameter_names(algo)
+    for key in overrides:
+        if key not in valid:
+            raise AgentConfigError(f"hyper-parameter {key!r} is not one of {algo.upper()}'s; valid: {valid}")
+    return dict(overrides)
 
 
 def _normalize(value, path: Path) -> dict:

@@ -187,6 +187,26 @@ def export_run(run: str | Path, stem: Path | None = None, onnx: bool = False, ch
     return report
 
 
+ROBOT_PATH_KEY = "robot_path"
+"""The card's entry of the robot-path check (:func:`export_and_check`)."""
+
+
+def export_and_check(run: str | Path, onnx: bool = True, check_episodes: int = 3) -> dict:
+    """Export ``run`` (:func:`export_run`), check the export on the robot path
+    (:func:`~vllsa_gym.agents.robot_check.check_robot_path`) and record the verdict in its card
+    (``robot_path``); return the export report with ``robot_path`` added."""
+    from vllsa_gym.agents.robot_check import check_robot_path
+
+    report = export_run(run, onnx=onnx, check_episodes=check_episodes)
+    verdict = check_robot_path(Path(report["stem"]).with_suffix(".json")).to_card()
+    path = rf.resolve_run(run) / rf.CARD
+    if path.is_file():
+        card = rf.read_json(path)
+        card[ROBOT_PATH_KEY] = verdict
+        path.write_text(json.dumps(card, indent=2, default=str) + "\n")
+    return {**report, ROBOT_PATH_KEY: verdict}
+
+
 def _n_levels(actions) -> int:
     """Slider positions of ``levels`` mode of an env's action adapter (old adapters keep only the array)."""
     n = getattr(actions, "n_levels", None)

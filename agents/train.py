@@ -12,6 +12,7 @@ from __future__ import annotations
 import datetime
 import functools
 import json
+import os
 import platform
 import signal
 import subprocess
@@ -67,6 +68,11 @@ class TrainRequest:
     runs_dir: Path = rf.RUNS_DIR
     hyperparams_dir: Path = HYPERPARAMS_DIR
     progress: bool = True
+    hyperparams: dict = field(default_factory=dict)
+    """Hyper-parameters that replace the file's (a point of a sweep), e.g. ``{"learning_rate": 1e-3}``."""
+    export: bool = False
+    """After training: ``vllsa export`` the run (npz + json + ONNX) and check it on the robot path
+    (:mod:`vllsa_gym.agents.robot_check`), both recorded in the card."""
 
 
 def make_env(env_id: str, env_kwargs: dict):
@@ -74,6 +80,14 @@ def make_env(env_id: str, env_kwargs: dict):
     import gymnasium as gym
 
     return gym.make(env_id, **env_kwargs)
+
+
+def default_n_envs(env_id: str, hp_n_envs: int) -> int:
+    """Envs when ``--n-envs`` is not given: one per core on a leg env (its native vector env steps them on
+    every core in one C call), the hyper-parameter file's ``n_envs`` on the others."""
+    from vllsa_gym.agents.native_vec_env import has_native_vector_env
+
+    return max(os.cpu_count() or 1, 1) if has_native_vector_env(env_id) else int(hp_n_envs)
 
 
 def default_name(env_id: str, algo: str, action_mode: str, seed: int) -> str:
@@ -101,14 +115,17 @@ def _plan(req: TrainRequest) -> dict:
         env_kwargs["action_mode"] = req.action_mode
     env_kwargs.setdefault("action_mode", DEFAULT_MODE[req.algo])
     check_pairing(req.algo, env_kwargs["action_mode"])
-    hp = load_hyperparams(req.algo, req.env_id, req.hyperparams_dir)
+    hp = load_hyperparams(req.algo, req.env_id, req.hyperparams_dir, req.hyperparams)
     name = req.name or default_name(req.env_id, req.algo, env_kwargs["action_mode"], req.seed)
     run = Path(req.runs_dir) / name
     if req.resume:
         if not (run / rf.CONFIG).is_file():
             raise AgentConfigError(f"--resume: run {run} has no {rf.CONFIG}; start it without --resume")
         config = rf.read_json(run / rf.CONFIG)
-        for key, asked in (("env_id", req.env_id), ("algo", req.algo), ("env_kwargs", env_kwargs)):
+        config.setdefault("hyperparam_overrides", {})  # runs from before sweeps
+        asks = (("env_id", req.env_id), ("algo", req.algo), ("env_kwargs", env_kwargs),
+                ("hyperparam_overrides", dict(req.hyperparams)))
+        for key, asked in asks:
             if config[key] != asked:
                 raise AgentConfigError(f"--resume: run {run} has {key}={config[key]!r}, this command asks "
                                        f"{asked!r}; valid: the same values, or a new --name")
@@ -118,13 +135,14 @@ def _plan(req: TrainRequest) -> dict:
     if (run / rf.CONFIG).exists():
         raise AgentConfigError(f"run {run} exists already; valid: --resume to continue it, or another --name")
     timesteps = int(req.timesteps if req.timesteps is not None else hp.n_timesteps)
-    n_envs = int(req.n_envs if req.n_envs is not None else hp.n_envs)
+    n_envs = int(req.n_envs if req.n_envs is not None else default_n_envs(req.env_id, hp.n_envs))
     for label, value in (("--timesteps", timesteps), ("--n-envs", n_envs)):
         if value < 1:
             raise AgentConfigError(f"{label} {value} is not valid; valid: an integer >= 1")
     return {
         "name": name, "run_dir": str(run), "env_id": req.env_id, "env_kwargs": env_kwargs, "algo": req.algo,
         "seed": int(req.seed), "timesteps": timesteps, "n_envs": n_envs, "hyperparams": hp.raw,
+        "hyperparam_overrides": dict(req.hyperparams),
         "hyperparams_file": str(Path(req.hyperparams_dir) / f"{req.algo}.yml"),
         "eval_freq": int(req.eval_freq or max(timesteps // EVALS_PER_RUN, 1)),
         "eval_episodes": int(req.eval_episodes),
@@ -134,15 +152,16 @@ def _plan(req: TrainRequest) -> dict:
 
 
 def _vec_env(config: dict, seed: int):
-    """The training envs: one env in SB3's DummyVecEnv; several leg envs in the native vector env
-    (:class:`~vllsa_gym.agents.native_vec_env.NativeVecEnv`, one process on every core), other envs
-    in SB3's SubprocVecEnv.  Env i is seeded ``seed + i`` in each."""
+    """The training envs: the leg envs in their native vector env
+    (:class:`~vllsa_gym.agents.native_vec_env.NativeVecEnv`, one process, the ticks of all envs in
+    one C call on every core), other envs in SB3's DummyVecEnv (one) or SubprocVecEnv (several).
+    Env i is seeded ``seed + i`` in each."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     from vllsa_gym.agents.native_vec_env import NativeVecEnv, has_native_vector_env
 
-    if config["n_envs"] > 1 and has_native_vector_env(config["env_id"]):
+    if has_native_vector_env(config["env_id"]):
         venv = VecMonitor(NativeVecEnv(config["env_id"], config["n_envs"], config["env_kwargs"]))
         venv.seed(seed)
         return venv
@@ -155,7 +174,8 @@ def _build(config: dict, run: Path, point: rf.ResumePoint | None):
     """(model, venv) new, or restored from a saved state."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    hp = load_hyperparams(config["algo"], config["env_id"], Path(config["hyperparams_file"]).parent)
+    hp = load_hyperparams(config["algo"], config["env_id"], Path(config["hyperparams_file"]).parent,
+                          config.get("hyperparam_overrides"))
     venv = _vec_env(config, config["seed"] + (point.steps if point else 0))
     tb = str(run / rf.TENSORBOARD)
     if point is None:
@@ -249,6 +269,10 @@ def train(req: TrainRequest) -> Path:
     from vllsa_gym.agents.curves import plot_runs
 
     plot_runs([run], run / CURVE_FILE)
+    if req.export:
+        from vllsa_gym.agents.export import export_and_check
+
+        export_and_check(run)
     return run
 
 
@@ -272,6 +296,7 @@ def _card(config: dict, steps: int, evaluation: dict) -> dict:
     wall_total = sum(s["wall_s"] for s in config["segments"])
     card = {k: config[k] for k in ("name", "env_id", "env_kwargs", "algo", "seed", "n_envs", "hyperparams")}
     card.update({
+        "hyperparam_overrides": config.get("hyperparam_overrides", {}), "vec_env": vec_env_name(config["env_id"]),
         "timesteps": steps, "wall_time_s": wall_total,
         "samples_per_s": trained / wall_total if wall_total > 0 else None,
         "segments": config["segments"], "evaluation": evaluation, "eval_seed_offset": EVAL_SEED_OFFSET,
@@ -281,6 +306,13 @@ def _card(config: dict, steps: int, evaluation: dict) -> dict:
         "command": command_line(config),
     })
     return card
+
+
+def vec_env_name(env_id: str) -> str:
+    """The VecEnv class :func:`_vec_env` steps ``env_id``'s training envs in (for the card)."""
+    from vllsa_gym.agents.native_vec_env import has_native_vector_env
+
+    return "NativeVecEnv" if has_native_vector_env(env_id) else "DummyVecEnv/SubprocVecEnv"
 
 
 def _sigterm_as_interrupt():
@@ -300,7 +332,8 @@ def command_line(config: dict) -> str:
     return (f"vllsa train --env {config['env_id']} --algo {config['algo']} "
             f"--action-mode {config['env_kwargs']['action_mode']} --timesteps {config['timesteps']} "
             f"--n-envs {config['n_envs']} --seed {config['seed']} --name {config['name']}"
-            + (f" {kwargs}" if kwargs else ""))
+            + (f" {kwargs}" if kwargs else "")
+            + "".join(f" --sweep {k}={v!r}" for k, v in config.get("hyperparam_overrides", {}).items()))
 
 
 def _write_json(path: Path, payload: dict) -> None:

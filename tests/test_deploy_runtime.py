@@ -9,7 +9,6 @@ skipped where socat or pyserial is missing.
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import subprocess
@@ -259,55 +258,16 @@ def test_exported_mlp_runs_like_the_builtin(tmp_path):
     assert mlp.sim.stats.max_foot_height == pytest.approx(builtin.sim.stats.max_foot_height, rel=1e-6)
 
 
-ZOO_AGENT = Path(__file__).resolve().parents[1] / "agents" / "zoo" / "ppo-inplace-binary-e20" / "policy.json"
-"""A shipped agent (trained at the env's default decimation of 20), as ``vllsa agents export`` wrote it."""
-
-
-def _env_hop(loaded: LoadedPolicy):
-    """The env's hop under ``loaded`` (its own decimation and action mode): the phase changes as
-    (ticks after the jump, phase) and the foot lift [m]."""
-    gym = pytest.importorskip("gymnasium")
-    import vllsa_gym.envs  # noqa: F401 - registers the ids
-
-    env = gym.make("vllsa_gym/InPlaceHop-v0", decimation=loaded.decimation, action_mode=loaded.mode,
-                   n_levels=loaded.n_levels, vmc_residual=loaded.vmc_residual, reset_noise_scale=0.0).unwrapped
-    loaded.policy.reset()
-    obs, info = env.reset(seed=0)
-    done = False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(loaded.policy.act(obs))
-        done = terminated or truncated
-    env.close()
-    jump = env.settle_ticks + 1  # the jump's EXTENSION is logged after the first tick from the jump
-    return [(tick - jump, phase) for tick, phase in info["events"]], info["hop_lifts"][0]
-
-
-def _runtime_hop(tmp_path: Path, loaded: LoadedPolicy):
-    """The runtime's hop over the virtual bus against the simulated leg: the phase changes read from its
-    trace CSV (ticks after the jump, phase), the foot lift [m] the leg saw, and the run's result."""
-    # cHS retracts at high stiffness into the knee stop and overshoots θ_K,max by up to 2.5°: the default
-    # 2° margin would stop the run there (a safety matter, not the loop's); 5° lets the hop finish.
-    # The start-up handshake is cut to 2 answers: the leg sits unpowered until torque is enabled, and the
-    # default 10 answers let it sag for 10 ticks, which alone moves the VS landing by 2 ticks and its lift
-    # by 1 % (the env settles straight from its reset pose); the handshake has its own tests
-    # (tests/test_deploy_freshness.py), this one compares the loop
-    config = RuntimeConfig(listen_time=0.0, session_id=SESSION, fault_hold_time=0.01,
-                           limits=SafetyLimits(angle_margin=math.radians(5.0), enable_answers=2))
-    pair = Pair(tmp_path, policy=loaded, config=config)
-    result = pair.run()
-    changes, previous = [], None
-    for row in read_trace(pair.csv):
-        tick = int(row["tick"])
-        if tick >= result.jump_tick and row["phase"] != previous:
-            changes.append((tick - result.jump_tick, row["phase"]))
-        previous = row["phase"]
-    return changes, pair.sim.stats.max_foot_height, result
-
-
 def _zoo_policy() -> LoadedPolicy:
-    loaded = load_policy(ZOO_AGENT)
-    assert loaded.decimation == 20 and loaded.mode == "binary"
-    return loaded
+    """A shipped in-place agent (trained at the env's default decimation of 20), as ``vllsa export`` wrote it."""
+    from vllsa_gym.agents import runs as rf
+
+    for run in rf.zoo_runs():
+        loaded = load_policy(run / "policy.json")
+        if loaded.gains == "in_place" and loaded.mode == "binary":
+            assert loaded.decimation == 20
+            return loaded
+    pytest.skip("no in-place binary agent in agents/zoo/")
 
 
 @pytest.mark.parametrize("make_policy", [
@@ -319,19 +279,22 @@ def _zoo_policy() -> LoadedPolicy:
                  marks=pytest.mark.xfail(strict=True, reason="VS lift 1.35 % above the env's on the bus")),
     lambda: LoadedPolicy("chs", ConstantPolicy(1), "binary", decimation=20),
     _zoo_policy,
-], ids=["vs", "chs", "zoo-ppo-inplace-binary-e20"])
+], ids=["vs", "chs", "zoo-inplace-binary"])
 def test_runtime_hops_as_the_env_at_decimation_20(tmp_path, make_policy):
     """Same phases with the same tick of every change (±1 tick) and the same foot lift (1 %) on the robot's
-    loop over CAN as in the env, at the decimation every exported agent runs at."""
+    loop over CAN as in the env, at the decimation every exported agent runs at (the check every agent's
+    card records, :func:`vllsa_gym.agents.robot_check.check_robot_path`)."""
     pytest.importorskip("mujoco")
-    env_changes, env_lift = _env_hop(make_policy())
-    changes, lift, result = _runtime_hop(tmp_path, make_policy())
-    assert result.outcome is Outcome.COMPLETED and result.faults == [], result.detail
-    assert [phase for _, phase in changes] == [phase for _, phase in env_changes]
-    assert [phase for _, phase in env_changes] == ["EXTENSION", "RETRACTION", "EXTEND_BACK", "LANDING", "STANCE"]
-    for (tick, phase), (env_tick, _) in zip(changes, env_changes):
-        assert abs(tick - env_tick) <= 1, f"{phase} entered {tick} ticks after the jump; the env: {env_tick}"
-    assert lift == pytest.approx(env_lift, rel=0.01)
+    from vllsa_gym.agents.robot_check import check_robot_path
+
+    report = check_robot_path(make_policy(), tmp_path)
+    assert report.supported and report.outcome == "COMPLETED"
+    assert [phase for _, phase in report.env_changes] == ["EXTENSION", "RETRACTION", "EXTEND_BACK", "LANDING",
+                                                          "STANCE"]
+    assert [phase for _, phase in report.bus_changes] == [phase for _, phase in report.env_changes]
+    assert report.max_tick_error <= 1
+    assert report.bus_lift == pytest.approx(report.env_lift, rel=0.01)
+    assert report.passed, report.reason
 
 
 # --------------------------------------------------------------------------- faults → safe stop
