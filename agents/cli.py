@@ -50,6 +50,9 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--onnx", action="store_true", help="also write STEM.onnx (normalisation inside the graph)")
     p.add_argument("--check-episodes", type=int, default=3,
                    help="episodes whose observations check exported == SB3 actions (default: 3)")
+    p.add_argument("--no-robot-check", action="store_true",
+                   help="skip the robot-path check (the export run over CAN against the sim-leg, compared with "
+                        "the env; recorded in the card as robot_path)")
     p.add_argument("--rl-zoo", metavar="FOLDER",
                    help="instead, copy the SB3 model into rl-zoo3's layout under FOLDER (for rl_zoo3.enjoy -f FOLDER)")
     p.set_defaults(func=_cmd_export)
@@ -108,7 +111,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from vllsa_gym.agents.export import ExportError, export_run
+    from vllsa_gym.agents.export import ExportError, export_and_check, export_run
     from vllsa_gym.agents.runs import AgentFileError
 
     if args.rl_zoo:
@@ -120,9 +123,10 @@ def _cmd_export(args: argparse.Namespace) -> int:
             raise _fail("export", err) from None
         print(f"wrote {target}\nreplay it with: {command}")
         return 0
+    export = export_run if args.no_robot_check else export_and_check
     try:
-        report = export_run(args.run, Path(args.out) if args.out else None, onnx=args.onnx,
-                            check_episodes=args.check_episodes)
+        report = export(args.run, Path(args.out) if args.out else None, onnx=args.onnx,
+                        check_episodes=args.check_episodes)
     except (AgentFileError, ExportError) as err:
         raise _fail("export", err) from None
     for path in report["files"]:
@@ -132,4 +136,16 @@ def _cmd_export(args: argparse.Namespace) -> int:
           + (f"{check['mismatches']} different actions" if check["discrete"]
              else f"max |Δaction| = {check['max_abs_diff']:.2e}")
           + f", max |Δ network output| = {check['max_abs_diff_raw']:.2e}")
+    if "robot_path" in report:
+        print(robot_path_line(report["robot_path"]))
     return 0
+
+
+def robot_path_line(verdict: dict) -> str:
+    """One line on the robot-path check (the card's ``robot_path`` entry)."""
+    if not verdict["supported"]:
+        return f"robot path: not checked ({verdict['reason']})"
+    if verdict["passed"]:
+        return (f"robot path: passed (same phases, ticks within {verdict['max_tick_error']}, lift "
+                f"{verdict['bus_lift']:.4f} m on the bus against {verdict['env_lift']:.4f} m in the env)")
+    return f"robot path: FAILED ({verdict['reason']})"

@@ -191,13 +191,13 @@ ROBOT_PATH_KEY = "robot_path"
 """The card's entry of the robot-path check (:func:`export_and_check`)."""
 
 
-def export_and_check(run: str | Path, onnx: bool = True, check_episodes: int = 3) -> dict:
+def export_and_check(run: str | Path, stem: Path | None = None, onnx: bool = True, check_episodes: int = 3) -> dict:
     """Export ``run`` (:func:`export_run`), check the export on the robot path
     (:func:`~vllsa_gym.agents.robot_check.check_robot_path`) and record the verdict in its card
     (``robot_path``); return the export report with ``robot_path`` added."""
     from vllsa_gym.agents.robot_check import check_robot_path
 
-    report = export_run(run, onnx=onnx, check_episodes=check_episodes)
+    report = export_run(run, stem, onnx=onnx, check_episodes=check_episodes)
     verdict = check_robot_path(Path(report["stem"]).with_suffix(".json")).to_card()
     path = rf.resolve_run(run) / rf.CARD
     if path.is_file():

@@ -20,17 +20,13 @@ solved grid point of that speed (Sec. III-C, IV).
 
 from __future__ import annotations
 
-import functools
 import json
 import math
-import os
-import socket
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable, Iterable, Optional
-from urllib.parse import urlsplit
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -46,6 +42,14 @@ from vllsa_gym.baselines.trajopt import (
     resample,
 )
 from vllsa_gym.plotting import pyplot, save_figure
+from vllsa_gym.scale_out import (  # noqa: F401 - the grid's Ray and worker helpers live in the core
+    RAY_AUTO,
+    RAY_LOCAL,
+    Mapper,
+    check_workers as _check_workers,
+    default_workers,
+    ray_mapper,
+)
 from vllsa_gym.monopod.params import K_L_MAX, K_L_MIN, K_L_OPTIMAL_V1
 
 # ---- paper values (Sec. III-C, IV) -------------------------------------------------------
@@ -250,20 +254,6 @@ def run_task(task: Task) -> TrajoptResult:
     return get_nlp(task.config).solve(task.k_l, task.v_avg, a0, multipliers)
 
 
-Mapper = Callable[[Callable, Iterable], Iterable]
-
-
-def _check_workers(workers) -> int:
-    """``workers`` if it is an integer ≥ 1.
-
-    Raises:
-        ValueError: naming the value otherwise.
-    """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers = {workers!r}; valid: an integer >= 1")
-    return workers
-
-
 def process_mapper(workers: int) -> Mapper:
     """A mapper over a pool of ``workers`` processes (each compiles its own NLP once)."""
     pool = ProcessPoolExecutor(max_workers=_check_workers(workers))
@@ -272,103 +262,6 @@ def process_mapper(workers: int) -> Mapper:
         return pool.map(fn, list(items))
 
     mapper.pool = pool
-    return mapper
-
-
-RAY_LOCAL = "local"
-"""The ``ray_mapper`` address that starts a new Ray on this machine (Ray's own name for it)."""
-RAY_AUTO = "auto"
-"""The ``ray_mapper`` address of the Ray that Ray itself finds: $RAY_ADDRESS, else the latest ``ray start --head``."""
-RAY_CONNECT_TIMEOUT_S = 5.0
-"""Time allowed for a TCP connection to a Ray head before the address counts as unreachable [s]."""
-_RAY_ADDRESSES = (f"{RAY_LOCAL!r} (start a Ray on this machine), {RAY_AUTO!r} (the Ray that `ray start --head` "
-                  "runs on this machine), 'HOST:PORT' (a head node's GCS, port 6379 by default) or "
-                  "'ray://HOST:PORT' (Ray Client, port 10001 by default)")
-
-
-def _ray_head(address: str) -> tuple:
-    """(host, port) of the Ray head that ``address`` (:data:`RAY_AUTO`, 'HOST:PORT' or 'ray://HOST:PORT') names.
-
-    Raises:
-        ValueError: naming ``address`` when it has no host and port.
-        ConnectionError: for :data:`RAY_AUTO` when Ray finds no running instance.
-    """
-    head = address
-    if address == RAY_AUTO:
-        from ray._private.services import canonicalize_bootstrap_address_or_die  # Ray's own "auto" lookup
-
-        head = canonicalize_bootstrap_address_or_die(RAY_AUTO)
-    parts = urlsplit(head if "://" in head else f"//{head}")
-    try:
-        host, port = parts.hostname, parts.port
-    except ValueError:  # a port that is not a number in [0, 65535]
-        host, port = None, None
-    if parts.scheme not in ("", "ray") or not host or port is None:
-        raise ValueError(f"Ray address {address!r}; valid: {_RAY_ADDRESSES}")
-    return host, port
-
-
-def _check_ray_reachable(address: str) -> None:
-    """Open and close a TCP connection to the Ray head that ``address`` names.
-
-    ``ray.init`` retries a head that does not answer for minutes; this turns that into an error at once.
-
-    Raises:
-        ValueError: naming ``address`` when it has no host and port.
-        ConnectionError: naming ``address`` when no Ray is found or nothing answers within
-            :data:`RAY_CONNECT_TIMEOUT_S`.
-    """
-    try:
-        host, port = _ray_head(address)
-        socket.create_connection((host, port), timeout=RAY_CONNECT_TIMEOUT_S).close()
-    except OSError as err:  # ConnectionError, refused, timed out, unknown host
-        raise ConnectionError(f"Ray address {address!r}: no Ray head answers ({err}); start one with "
-                              f"`ray start --head`, or use --ray {RAY_LOCAL} for a Ray on this machine") from err
-
-
-def ray_mapper(address: str = RAY_LOCAL, workers: Optional[int] = None) -> Mapper:
-    """A mapper that runs each call of its function as a Ray task; ``mapper.shutdown()`` disconnects.
-
-    ``address`` is :data:`RAY_LOCAL` (start a Ray on this machine with ``workers``
-    CPUs, default :func:`default_workers`; ``mapper.shutdown()`` stops it),
-    :data:`RAY_AUTO`, ``"HOST:PORT"`` or ``"ray://HOST:PORT"`` (a running Ray,
-    which sizes itself: ``workers`` must then be None).  The mapped function
-    must be a top-level Python function of an installed module (e.g.
-    :func:`run_task`) and its items picklable; every node of a cluster needs
-    ``vllsa-gym[optimal]`` installed to import it.  Results come back in the
-    order of the items, each as soon as it and those before it are done.
-
-    Raises:
-        ImportError: with the install command when Ray is not installed.
-        ValueError: naming ``address`` or ``workers`` when they are not valid.
-        ConnectionError: naming ``address`` when no Ray answers there.
-    """
-    try:
-        import ray
-    except ImportError as err:
-        raise ImportError(
-            f"--ray {address}: Ray is not installed; install it with `pip install vllsa-gym[ray]` "
-            "(or `pip install ray`), or leave out --ray to run locally"
-        ) from err
-    if address == RAY_LOCAL:
-        cpus = _check_workers(default_workers() if workers is None else workers)
-        ray.init(address=RAY_LOCAL, num_cpus=cpus, include_dashboard=False)
-    elif workers is not None:
-        raise ValueError(f"workers = {workers!r} with the Ray at {address!r}; valid: no workers "
-                         f"(a running Ray sizes itself), or the address {RAY_LOCAL!r}")
-    else:
-        _check_ray_reachable(address)
-        try:
-            ray.init(address=address)
-        except ConnectionError as err:
-            raise ConnectionError(f"Ray address {address!r}: {err}") from err
-    remote = functools.cache(ray.remote)  # one Ray remote function per mapped function
-
-    def mapper(fn, items):
-        refs = [remote(fn).remote(item) for item in items]
-        return (ray.get(ref) for ref in refs)
-
-    mapper.shutdown = ray.shutdown
     return mapper
 
 
@@ -726,11 +619,6 @@ def timed(fn, *args, **kwargs):
     start = time.perf_counter()
     out = fn(*args, **kwargs)
     return out, time.perf_counter() - start
-
-
-def default_workers() -> int:
-    """One worker per available CPU core."""
-    return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1, 1)
 
 
 __all__ = [
