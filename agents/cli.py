@@ -30,6 +30,22 @@ def add_parsers(subparsers) -> None:
     p.add_argument("--checkpoint-freq", type=int, metavar="N", help="timesteps between checkpoints (default: 1/10)")
     p.add_argument("--runs-dir", default="runs", metavar="DIR", help="folder of the runs (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--export", action="store_true",
+                   help="after training, export the run (policy.npz/json/onnx) and check it on the robot path; "
+                        "both recorded in the card")
+    group = p.add_argument_group("seeds, sweeps and Ray", "one run per (sweep point, seed), named "
+                                 "RUN[-POINT]-sSEED (RUN: --name, else ALGO-ENV-MODE); a rerun skips finished "
+                                 "runs and resumes interrupted ones; RUNS/RUN-seeds/ gets the summary "
+                                 "(mean ± sd over seeds) and the learning curves with their spread")
+    group.add_argument("--seeds", type=int, nargs="+", metavar="S", help="seeds, e.g. --seeds 0 1 2")
+    group.add_argument("--sweep", action="append", metavar="NAME=V1,V2",
+                       help="hyper-parameter values to try, e.g. learning_rate=3e-4,1e-3 (repeatable: every "
+                            "combination); one value: a plain override")
+    group.add_argument("--ray", metavar="ADDRESS",
+                       help="run the trainings as Ray tasks in parallel: 'local' starts a Ray here with --workers "
+                            "CPUs; 'auto', HOST:PORT or ray://HOST:PORT joins a running one (its nodes must see "
+                            "--runs-dir); without it the runs go one after another")
+    group.add_argument("--workers", type=int, metavar="W", help="CPUs of --ray local (default: every core)")
     p.set_defaults(func=_cmd_train)
 
     p = subparsers.add_parser("eval", help="the bench's metrics (lift, peak power, energy) for one trained run")
@@ -65,28 +81,71 @@ def _fail(command: str, err: Exception) -> SystemExit:
 def _cmd_train(args: argparse.Namespace) -> int:
     from vllsa_gym.agents.config import AgentConfigError
     from vllsa_gym.agents.runs import AgentFileError
+    from vllsa_gym.agents.seeds import parse_sweep
     from vllsa_gym.agents.train import TrainRequest, train
     from vllsa_gym.cli_kwargs import env_kwargs_for
 
+    grouped = args.seeds is not None or args.ray is not None or (args.sweep and any("," in s for s in args.sweep))
     try:
+        sweep = parse_sweep(args.sweep)
+        overrides = {k: v[0] for k, v in sweep.items() if len(v) == 1}
         req = TrainRequest(env_id=args.env, algo=args.algo.lower(), action_mode=args.action_mode,
                            timesteps=args.timesteps, n_envs=args.n_envs, seed=args.seed, name=args.name,
                            resume=args.resume, env_kwargs=env_kwargs_for([args.env], args.env_kwarg),
                            eval_freq=args.eval_freq,
                            eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
-                           runs_dir=Path(args.runs_dir), progress=not args.no_progress)
+                           runs_dir=Path(args.runs_dir), progress=not args.no_progress, hyperparams=overrides,
+                           export=args.export)
+        if grouped:
+            return _train_group(args, req, {k: v for k, v in sweep.items() if len(v) > 1})
         run = train(req)
-    except (AgentConfigError, AgentFileError, ValueError) as err:
+    except (AgentConfigError, AgentFileError, ValueError, ImportError, ConnectionError) as err:
         raise _fail("train", err) from None
     except KeyboardInterrupt as err:
         print(f"\nvllsa train: {err}")
         return 130
+    _print_card(run)
+    return 0
+
+
+def _print_card(run: Path) -> None:
     card = json.loads((run / "card.json").read_text())
     ev = card["evaluation"]
     print(f"{card['name']}: {card['timesteps']} timesteps in {card['wall_time_s']:.0f} s "
-          f"({card['samples_per_s']:.0f} samples/s); eval return {ev['return_mean']:.4f} ± {ev['return_sd']:.4f}, "
-          f"lift {ev['lift_mean']:.3f} m, energy {ev['energy_mean']:.1f} J")
+          f"({card['samples_per_s']:.0f} samples/s, {card['n_envs']} envs); eval return {ev['return_mean']:.4f} "
+          f"± {ev['return_sd']:.4f}, lift {ev['lift_mean']:.3f} m, energy {ev['energy_mean']:.1f} J")
+    if "robot_path" in card:
+        print(robot_path_line(card["robot_path"]))
     print(f"wrote {run}")
+
+
+def _train_group(args: argparse.Namespace, req, sweep: dict) -> int:
+    """``--seeds`` / ``--sweep`` / ``--ray``: the group's runs (on Ray or one after another), then its summary."""
+    from vllsa_gym.agents import seeds as sd
+
+    if args.resume:
+        raise ValueError("--resume is not needed with --seeds/--sweep/--ray: a rerun of the same command "
+                         "skips finished runs and resumes interrupted ones")
+    if args.workers is not None and args.ray is None:
+        raise ValueError(f"--workers {args.workers} needs --ray local")
+    requests = sd.plan_runs(req, args.seeds if args.seeds is not None else [args.seed], sweep)
+    mapper, close = map, None
+    if args.ray:
+        from vllsa_gym.scale_out import ray_mapper
+
+        mapper = ray_mapper(args.ray, args.workers)
+        close = mapper.shutdown
+    try:
+        runs = sd.train_group(requests, mapper, progress=not args.no_progress)
+    finally:
+        if close is not None:
+            close()
+    for run in runs:
+        _print_card(run)
+    files = sd.write_group_summary(runs, sd.summary_dir(req))
+    print(files[0].read_text())
+    for path in files:
+        print(f"wrote {path}")
     return 0
 
 
