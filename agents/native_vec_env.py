@@ -76,7 +76,7 @@ class NativeVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, terminated, truncated, info = self.venv.step(self.actions)
         dones = terminated | truncated
-        infos = [_row(info, i) for i in range(self.num_envs)]
+        infos = _rows(info, self.num_envs)
         for i in range(self.num_envs):
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         if dones.any():
@@ -123,8 +123,14 @@ class NativeVecEnv(VecEnv):
 def _row(info: dict, i: int) -> dict:
     """Sub-environment i's info from the vector env's dict of arrays: the keys whose mask ``_key`` holds
     in row i (those its single env returned), without the masks."""
-    return {key: value[i] for key, value in info.items()
-            if not key.startswith("_") and info.get(f"_{key}", np.ones(i + 1, dtype=bool))[i]}
+    return _rows(info, i + 1, (i,))[0]
+
+
+def _rows(info: dict, n: int, rows=None) -> list[dict]:
+    """:func:`_row` of each of ``rows`` (default: all ``n``), the keys and masks looked up once per step."""
+    columns = [(key, value, info.get(f"_{key}")) for key, value in info.items() if not key.startswith("_")]
+    return [{key: value[i] for key, value, mask in columns if mask is None or mask[i]}
+            for i in (range(n) if rows is None else rows)]
 
 
 __all__ = ["NativeVecEnv", "has_native_vector_env"]

@@ -72,6 +72,8 @@ def test_run_writes_model_card_checkpoints_and_curves(ppo_run):
     card = json.loads((ppo_run / rf.CARD).read_text())
     assert card["env_id"] == IN_PLACE and card["algo"] == "ppo" and card["seed"] == 3
     assert card["env_kwargs"] == {"action_mode": "binary", **SHORT}
+    # by default one env per core, stepped in the native vector env
+    assert card["n_envs"] == (os.cpu_count() or 1) and card["vec_env"] == "NativeVecEnv"
     assert card["timesteps"] == 256 and card["wall_time_s"] > 0 and card["samples_per_s"] > 0
     assert {"return_mean", "lift_mean", "energy_mean"} <= set(card["evaluation"])
     assert "git_commit" in card and card["command"].startswith("vllsa train")
@@ -120,7 +122,9 @@ def test_resume_after_an_interruption_continues_the_count(hp_dir, tmp_path, monk
         return True
 
     monkeypatch.setattr(TqdmCallback, "_on_step", interrupting_step)
-    req = request(hp_dir, tmp_path, name="cut", timesteps=256, eval_freq=64, checkpoint_freq=1000, progress=True)
+    # one env: a rollout of n_steps = 64 samples, so 320 is a whole number of rollouts
+    req = request(hp_dir, tmp_path, name="cut", timesteps=256, eval_freq=64, checkpoint_freq=1000, progress=True,
+                  n_envs=1)
     with pytest.raises(KeyboardInterrupt, match="--resume"):
         train(req)
     monkeypatch.undo()
@@ -137,7 +141,7 @@ def test_resume_after_an_interruption_continues_the_count(hp_dir, tmp_path, monk
     steps_logged = [e["timesteps"] for e in read_eval_log(run / rf.EVAL_LOG)]
     assert steps_logged == sorted(steps_logged) and steps_logged[-1] == 256
     # resuming a finished run with more timesteps continues from the final model
-    run = train(request(hp_dir, tmp_path, name="cut", timesteps=320, eval_freq=64, resume=True))
+    run = train(request(hp_dir, tmp_path, name="cut", timesteps=320, eval_freq=64, resume=True, n_envs=1))
     assert json.loads((run / rf.CARD).read_text())["timesteps"] == 320
 
 
