@@ -23,6 +23,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -282,6 +283,125 @@ def write_plots(summary: dict, out_dir: Path) -> list[Path]:
     return paths
 
 
+REFERENCE = "VS"
+"""The paper's bang-bang schedule: an agent beats it only above and left of its point on the Pareto plot."""
+BASELINE_NAMES = ("dMD", "cLS", "cHS", "VS", "random")
+"""The baselines of the Pareto plot, each a point of its own (every other bench row is an agent)."""
+_BASELINE_MARKERS = {"dMD": "s", "cLS": "v", "cHS": "^", "VS": "*", "random": "P"}
+_SEED_SUFFIX = re.compile(r"-s\d+$")
+
+
+def total_energy(row: dict) -> float:
+    """Hip + knee + slider electrical energy of a summary row [J]."""
+    return float(sum(row["energy"].values()))
+
+
+def agent_groups(rows: dict) -> dict[str, list[str]]:
+    """The agents among a summary's rows, grouped by name without the ``-s<seed>`` suffix (the seeds of one
+    agent), in the order they first appear; the baselines (:data:`BASELINE_NAMES`) are left out."""
+    groups: dict[str, list[str]] = {}
+    for name in rows:
+        if name not in BASELINE_NAMES:
+            groups.setdefault(_SEED_SUFFIX.sub("", name), []).append(name)
+    return groups
+
+
+def pareto_verdicts(summary: dict) -> dict[str, dict[str, dict]]:
+    """Per env and agent group: the mean over its seeds of the foot lift [m] and total energy [J], VS's, and
+    whether the mean is above and left of VS (more lift for less energy).  Envs without VS are left out."""
+    out: dict[str, dict[str, dict]] = {}
+    for env_id, rows in summary.items():
+        if REFERENCE not in rows:
+            continue
+        ref_lift, ref_energy = rows[REFERENCE]["lift_mean"], total_energy(rows[REFERENCE])
+        out[env_id] = {}
+        for group, names in agent_groups(rows).items():
+            lift = float(np.mean([rows[n]["lift_mean"] for n in names]))
+            energy = float(np.mean([total_energy(rows[n]) for n in names]))
+            out[env_id][group] = {"seeds": len(names), "lift": lift, "energy": energy, "vs_lift": ref_lift,
+                                  "vs_energy": ref_energy, "above_left_of_vs": lift > ref_lift and energy < ref_energy}
+    return out
+
+
+def pareto_markdown(verdicts: dict) -> str:
+    """One line per env and agent: above and left of VS or not, with the numbers."""
+    lines = []
+    for env_id, groups in verdicts.items():
+        for group, v in groups.items():
+            where = "above and left of VS" if v["above_left_of_vs"] else "not above and left of VS"
+            lines.append(f"- {env_id.split('/')[-1]}, {group} ({v['seeds']} seed{'s' if v['seeds'] != 1 else ''}): "
+                         f"{where}: lift {v['lift']:.3f} m ({percent_change(v['lift'], v['vs_lift']):+.0f} %), "
+                         f"energy {v['energy']:.1f} J ({percent_change(v['energy'], v['vs_energy']):+.0f} %) "
+                         f"against VS's {v['vs_lift']:.3f} m, {v['vs_energy']:.1f} J")
+    return "\n".join(lines)
+
+
+@dataclass
+class ParetoPoint:
+    """One point of the Pareto plot."""
+
+    label: str
+    kind: str
+    """``baseline``, ``seed`` (one seed of an agent) or ``mean`` (an agent's mean over its seeds)."""
+    group: str
+    """The baseline's name, or the agent's (without ``-s<seed>``)."""
+    energy: float
+    """Total electrical energy [J]."""
+    lift: float
+    """Foot lift [m] (on the boom: of the last hop)."""
+
+
+def pareto_points(rows: dict) -> list[ParetoPoint]:
+    """The points of one env's Pareto plot: each baseline, each agent seed, each agent's mean over its seeds."""
+    points = [ParetoPoint(n, "baseline", n, total_energy(rows[n]), rows[n]["lift_mean"])
+              for n in BASELINE_NAMES if n in rows]
+    for group, names in agent_groups(rows).items():
+        seeds = [ParetoPoint(n, "seed", group, total_energy(rows[n]), rows[n]["lift_mean"]) for n in names]
+        points += seeds + [ParetoPoint(f"{group} ({len(names)} seed{'s' if len(names) != 1 else ''})", "mean",
+                                       group, float(np.mean([p.energy for p in seeds])),
+                                       float(np.mean([p.lift for p in seeds])))]
+    return points
+
+
+def write_pareto(summary: dict, out_dir: Path) -> list[Path]:
+    """Per env ``<env>_pareto.png``: foot lift against total energy (:func:`pareto_points`): a point per
+    baseline and per agent seed (the seeds of one agent in one colour, their mean as a large cross), and
+    dashed lines through VS (an agent beats VS only in the upper-left quadrant).
+
+    On the boom the lift is that of the last hop, the one meant to go over the obstacle: the bench's boom
+    episodes have one obstacle height and no policy clears it yet, so "highest obstacle cleared" would be
+    0 for every point; an agent clearing it in some episodes has its cleared share in the legend.
+    """
+    plt = pyplot()
+    paths = []
+    for env_id, rows in summary.items():
+        stem = env_id.split("/")[-1]
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+        colors = {g: f"C{k % 10}" for k, g in enumerate(agent_groups(rows))}
+        for p in pareto_points(rows):
+            if p.kind == "baseline":
+                ref = p.label == REFERENCE
+                ax.plot(p.energy, p.lift, _BASELINE_MARKERS[p.label], color="black" if ref else "0.45",
+                        ms=12 if ref else 8, label=p.label, ls="none")
+                ax.annotate(p.label, (p.energy, p.lift), textcoords="offset points", xytext=(6, 4), fontsize=8)
+                if ref:
+                    ax.axvline(p.energy, color="black", lw=0.6, ls="--")
+                    ax.axhline(p.lift, color="black", lw=0.6, ls="--")
+            elif p.kind == "seed":
+                ax.plot(p.energy, p.lift, "o", color=colors[p.group], ms=6, alpha=0.7, ls="none")
+            else:
+                names = agent_groups(rows)[p.group]
+                cleared = float(np.mean([rows[n].get("cleared", 0.0) for n in names]))
+                ax.plot(p.energy, p.lift, "X", color=colors[p.group], ms=13, mec="black", mew=0.8, ls="none",
+                        label=p.label + (f", cleared {100 * cleared:.0f} %" if cleared else ""))
+        boom = any("cleared" in r for r in rows.values())
+        ax.set(xlabel="total electrical energy, hip + knee + slider [J]",
+               ylabel="foot lift of the last hop [m]" if boom else "foot lift [m]",
+               title=f"{stem}: lift against energy (better: up and left of VS)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+        paths.append(save_figure(fig, out_dir / f"{stem}_pareto.png"))
+    return paths
 
 
 def percent_change(new: float, reference: float) -> float:

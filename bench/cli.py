@@ -106,16 +106,33 @@ def _path(args, name: str) -> Path | None:
 def _cmd_bench(args) -> int:
     from dataclasses import asdict
 
-    from vllsa_gym.baselines.bench import DEFAULT_EPISODES, QUICK_EPISODES, markdown, write_plots
+    from vllsa_gym.baselines.bench import (
+        DEFAULT_EPISODES,
+        QUICK_EPISODES,
+        markdown,
+        pareto_markdown,
+        pareto_verdicts,
+        write_pareto,
+        write_plots,
+    )
 
     results, summary, out, _ = _run(args, QUICK_EPISODES if args.quick else DEFAULT_EPISODES)
     print(markdown(summary))
-    for path in write_plots(summary, out):
+    verdicts = pareto_verdicts(summary)
+    lines = pareto_markdown(verdicts)
+    if lines:
+        print("\nAgents against VS (mean over each agent's seeds; better: more lift for less energy):\n\n" + lines)
+    pngs = write_pareto(summary, out)
+    pareto = out / "pareto.md"
+    pareto.write_text("# Agents against VS\n\n" + (lines or "(no agent, or no VS, in this bench)") + "\n\n"
+                      + "".join(f"![{p.stem}]({p.name})\n" for p in pngs))
+    for path in write_plots(summary, out) + pngs + [pareto]:
         print(f"wrote {path}")
     if args.json:
         target = Path(args.json)
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(json.dumps({"summary": summary, "episodes": [asdict(r) for r in results]}, indent=1) + "\n")
+        target.write_text(json.dumps({"summary": summary, "pareto": verdicts,
+                                      "episodes": [asdict(r) for r in results]}, indent=1) + "\n")
         print(f"wrote {target}")
     return 0
 

@@ -116,7 +116,10 @@ def test_cli_json_and_plots(tmp_path):
     data = json.loads((tmp_path / "b.json").read_text())
     assert set(data["summary"][IN_PLACE]) == {"cHS", "VS"}
     assert len(data["episodes"]) == 2
-    assert sorted(p.name for p in tmp_path.glob("*.png")) == ["InPlaceHop-v0_energy.png", "InPlaceHop-v0_peak_power.png"]
+    assert sorted(p.name for p in tmp_path.glob("*.png")) == ["InPlaceHop-v0_energy.png", "InPlaceHop-v0_pareto.png",
+                                                             "InPlaceHop-v0_peak_power.png"]
+    assert "(no agent, or no VS, in this bench)" in (tmp_path / "pareto.md").read_text()
+    assert data["pareto"] == {IN_PLACE: {}}
 
 
 @pytest.mark.parametrize("args,message", [
@@ -147,3 +150,70 @@ def test_zoo_agents_bench_from_their_export_without_sb3_or_pickles(tmp_path):
     assert "| ppo-inplace-binary-e1 |" in result.stdout
     pickled = subprocess.run([*bench, "--out", str(tmp_path / "p"), "--pickles"], capture_output=True, text=True)
     assert pickled.returncode != 0 and "--pickles needs stable-baselines3" in pickled.stderr
+
+
+def _row(lift, energy, cleared=None):
+    row = {"lift_mean": lift, "energy": {"hip": 1.0, "knee": energy - 3.0, "slider": 2.0}}
+    if cleared is not None:
+        row["cleared"] = cleared
+    return row
+
+
+PARETO_SUMMARY = {IN_PLACE: {
+    "dMD": _row(0.14, 156.0), "cLS": _row(0.15, 126.0), "cHS": _row(0.15, 102.0), "VS": _row(0.10, 96.0),
+    "random": _row(0.20, 120.0),
+    # two seeds above and left of VS on average (one seed alone is not), three seeds below it
+    "ppo-a-s0": _row(0.12, 80.0), "ppo-a-s1": _row(0.10, 100.0),
+    "ppo-b-s0": _row(0.05, 60.0), "ppo-b-s1": _row(0.06, 62.0), "ppo-b-s2": _row(0.07, 64.0),
+}}
+
+
+def test_pareto_points_group_the_seeds_of_an_agent_and_mark_their_mean():
+    from vllsa_gym.baselines.bench import pareto_points, pareto_verdicts
+
+    points = pareto_points(PARETO_SUMMARY[IN_PLACE])
+    assert [(p.label, p.kind) for p in points if p.kind == "baseline"] == [
+        ("dMD", "baseline"), ("cLS", "baseline"), ("cHS", "baseline"), ("VS", "baseline"), ("random", "baseline")]
+    seeds = [p for p in points if p.kind == "seed"]
+    assert [(p.group, p.energy, p.lift) for p in seeds][:2] == [("ppo-a", 80.0, 0.12), ("ppo-a", 100.0, 0.10)]
+    means = {p.group: p for p in points if p.kind == "mean"}
+    assert means["ppo-a"].energy == pytest.approx(90.0) and means["ppo-a"].lift == pytest.approx(0.11)
+    assert means["ppo-b"].label == "ppo-b (3 seeds)" and means["ppo-b"].lift == pytest.approx(0.06)
+    verdicts = pareto_verdicts(PARETO_SUMMARY)[IN_PLACE]
+    assert verdicts["ppo-a"]["above_left_of_vs"] and not verdicts["ppo-b"]["above_left_of_vs"]
+    assert verdicts["ppo-a"]["vs_lift"] == 0.10 and verdicts["ppo-a"]["vs_energy"] == 96.0
+
+
+def test_pareto_markdown_says_per_agent_whether_it_beats_vs():
+    from vllsa_gym.baselines.bench import pareto_markdown, pareto_verdicts
+
+    lines = pareto_markdown(pareto_verdicts(PARETO_SUMMARY)).splitlines()
+    assert lines == [
+        "- InPlaceHop-v0, ppo-a (2 seeds): above and left of VS: lift 0.110 m (+10 %), energy 90.0 J (-6 %) "
+        "against VS's 0.100 m, 96.0 J",
+        "- InPlaceHop-v0, ppo-b (3 seeds): not above and left of VS: lift 0.060 m (-40 %), energy 62.0 J (-35 %) "
+        "against VS's 0.100 m, 96.0 J",
+    ]
+
+
+def _pixels_of(image, color, tol=0.04) -> int:
+    return int((np.abs(image[..., :3] - np.asarray(color)).max(axis=-1) < tol).sum())
+
+
+def test_pareto_png_reads_back_with_each_agent_in_its_colour(tmp_path):
+    import matplotlib.colors
+    import matplotlib.image
+
+    from vllsa_gym.baselines.bench import write_pareto
+
+    summary = {**PARETO_SUMMARY, "vllsa_gym/BoomHop-v0": {"VS": _row(0.01, 375.0, 0.0), "cHS": _row(0.09, 245.0, 0.0),
+                                                          "ppo-c-s0": _row(0.08, 240.0, 0.2)}}
+    paths = write_pareto(summary, tmp_path)
+    assert [p.name for p in paths] == ["InPlaceHop-v0_pareto.png", "BoomHop-v0_pareto.png"]
+    inplace = matplotlib.image.imread(paths[0])
+    assert inplace.shape[0] > 400 and inplace.shape[1] > 600
+    c0, c1, c2 = (matplotlib.colors.to_rgb(f"C{k}") for k in range(3))
+    assert _pixels_of(inplace, c0) > 50 and _pixels_of(inplace, c1) > 50  # ppo-a and ppo-b
+    assert _pixels_of(inplace, c2) == 0  # no third agent
+    boom = matplotlib.image.imread(paths[1])
+    assert _pixels_of(boom, c0) > 50 and _pixels_of(boom, c1) == 0
