@@ -174,6 +174,11 @@ def check_robot_path(policy, out_dir: Path | None = None) -> RobotPathResult:
     from vllsa_gym.deploy.policies import LoadedPolicy, load_policy
 
     loaded = policy if isinstance(policy, LoadedPolicy) else load_policy(policy)
+    try:
+        import can  # noqa: F401 - the virtual bus
+    except ImportError:
+        return RobotPathResult(loaded.name, False, None, 'python-can is not installed; valid: '
+                               'pip install "vllsa-gym[deploy]" to check the robot path')
     if loaded.gains not in ROBOT_PATH_GAINS:
         return RobotPathResult(loaded.name, False, None,
                                f"gain set {loaded.gains!r}: the deploy side runs only {list(ROBOT_PATH_GAINS)} "

@@ -432,20 +432,30 @@ def _exported_agent_returns(run: Path, seeds) -> tuple[list[float], list[int]]:
     return returns, steps
 
 
+def _shipped_inplace_binary() -> str:
+    """The name of a shipped in-place binary agent (skips where the zoo has none)."""
+    for run in rf.zoo_runs():
+        info = rf.run_info(run)
+        if info["env_id"] == IN_PLACE and info["env_kwargs"].get("action_mode") == "binary":
+            return run.name
+    pytest.skip("no in-place binary agent in agents/zoo/")
+
+
 @pytest.mark.slow
 def test_rl_zoo3_enjoys_a_zoo_agent_in_its_layout(tmp_path):
     from vllsa_gym.cli import main
 
-    assert main(["export", "ppo-inplace-binary-e20", "--rl-zoo", str(tmp_path / "rl-zoo")]) == 0
+    agent = _shipped_inplace_binary()
+    assert main(["export", agent, "--rl-zoo", str(tmp_path / "rl-zoo")]) == 0
     result = _rl_zoo("enjoy", "--algo", "ppo", "--env", IN_PLACE, "-f", tmp_path / "rl-zoo", "--exp-id", 1,
                      "--no-render", "-n", 200, cwd=tmp_path)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     rewards = [float(x) for x in re.findall(r"Episode Reward: (-?[\d.]+)", result.stdout)]
-    # the agent in the env of its card (energy_weight 0.02) as our own pickle-free runner plays it on today's
+    # the agent in the env of its card as our own pickle-free runner plays it on today's
     # model: rl-zoo3 runs the trained agent, not an untrained one (the card's return is of the model it was
     # trained on)
-    returns, steps = _exported_agent_returns(rf.ZOO_DIR / "ppo-inplace-binary-e20", seeds=range(3))
+    returns, steps = _exported_agent_returns(rf.ZOO_DIR / agent, seeds=range(3))
     assert rewards and all(abs(r - np.mean(returns)) < 0.1 for r in rewards), (rewards, returns)
     assert f"Episode Length {steps[0]}" in result.stdout
-    again = main(["export", "ppo-inplace-binary-e20", "--rl-zoo", str(tmp_path / "rl-zoo")])
+    again = main(["export", agent, "--rl-zoo", str(tmp_path / "rl-zoo")])
     assert again == 0 and (tmp_path / "rl-zoo" / "ppo" / "vllsa_gym-InPlaceHop-v0_2").is_dir()

@@ -143,11 +143,16 @@ def test_zoo_agents_bench_from_their_export_without_sb3_or_pickles(tmp_path):
             "pickle.load = pickle.loads = refuse\n"
             "from vllsa_gym.cli import main\n"
             "sys.exit(main(sys.argv[1:]))\n")
-    bench = [sys.executable, "-c", code, "bench", "--env", IN_PLACE, "--policy", "ppo-inplace-binary-e1",
+    from vllsa_gym.agents import runs as rf
+
+    agent = next((r.name for r in rf.zoo_runs() if rf.run_info(r)["env_id"] == IN_PLACE), None)
+    if agent is None:
+        pytest.skip("no in-place agent in agents/zoo/")
+    bench = [sys.executable, "-c", code, "bench", "--env", IN_PLACE, "--policy", agent,
              "--episodes", "1", "--no-progress"]
     result = subprocess.run([*bench, "--out", str(tmp_path)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    assert "| ppo-inplace-binary-e1 |" in result.stdout
+    assert f"| {agent} |" in result.stdout
     pickled = subprocess.run([*bench, "--out", str(tmp_path / "p"), "--pickles"], capture_output=True, text=True)
     assert pickled.returncode != 0 and "--pickles needs stable-baselines3" in pickled.stderr
 

@@ -8,6 +8,7 @@ file naming its site-packages), so nothing is downloaded but the build requireme
 """
 
 import importlib.metadata
+import json
 import os
 import re
 import select
@@ -195,12 +196,15 @@ def _vllsa(bin_dir: Path, work: Path, *args, timeout=300):
 
 TRAIN_TINY = ("train", "--env", "vllsa_gym/InPlaceHop-v0", "--algo", "ppo", "--timesteps", "64", "--n-envs", "1",
               "--eval-episodes", "1", "--name", "tiny", "--no-progress", "--env-kwarg", "max_time=0.8")
+ZOO_AGENT = next((p.parent.name for p in sorted((REPO / "agents" / "zoo").glob("*/card.json"))
+                  if json.loads(p.read_text())["env_id"] == "vllsa_gym/InPlaceHop-v0"), "cHS")
+"""A shipped in-place agent for the bench case (cHS twice where the zoo has none)."""
 SUBCOMMANDS = {
     # subcommand: (the extras' modules it needs, its smallest cases in order)
     "actuator": ((), [("actuator", "--no-plots")]),
     "calibrate": ((), [("calibrate", "--skip-slider")]),
     "bench": (("mujoco",), [("bench", "--env", "vllsa_gym/InPlaceHop-v0", "--policy", "cHS", "--policy",
-                             "ppo-inplace-binary-e1", "--episodes", "1", "--no-progress", "--out", "bench")]),
+                             ZOO_AGENT, "--episodes", "1", "--no-progress", "--out", "bench")]),
     "reproduce": (("mujoco",), [("reproduce", "--env", "vllsa_gym/InPlaceHop-v0", "--episodes", "1", "--no-progress",
                                  "--out", "repro", "--report", "repro/reproduction.md")]),
     "view": (("mujoco", "rerun"), [("view", "--policy", "VS", "--save", "view/vs.rrd")]),
