@@ -152,6 +152,9 @@ def summarize_seeds(runs: list[Path]) -> dict:
         row = {"seeds": [c["seed"] for c in cards], "runs": [c["name"] for c in cards],
                "n_envs": sorted({c["n_envs"] for c in cards}), "timesteps": [c["timesteps"] for c in cards],
                "hyperparam_overrides": cards[0].get("hyperparam_overrides", {})}
+        checked = [c["robot_path"] for c in cards if c.get("robot_path", {}).get("supported")]
+        row["robot_path"] = (f"{sum(bool(v['passed']) for v in checked)}/{len(checked)} passed" if checked
+                             else "not checked")
         series = {key: [c["evaluation"][key] for c in cards] for key, _ in SUMMARY_KEYS}
         series["wall_time_s"] = [c["wall_time_s"] for c in cards]
         series["samples_per_s"] = [c["samples_per_s"] for c in cards]
@@ -165,13 +168,13 @@ def summarize_seeds(runs: list[Path]) -> dict:
 
 def summary_markdown(summary: dict) -> str:
     """The summary as a Markdown table, a row per group (mean ± sd over its seeds)."""
-    head = ["group", "seeds", *(label for _, label in SUMMARY_KEYS), "wall [s]", "samples/s", "n_envs"]
+    head = ["group", "seeds", *(label for _, label in SUMMARY_KEYS), "wall [s]", "samples/s", "n_envs", "robot path"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for name, row in summary.items():
         cells = [name, " ".join(map(str, row["seeds"]))]
         cells += [f"{row[key]['mean']:.4g} ± {row[key]['sd']:.2g}" for key, _ in SUMMARY_KEYS]
         cells += [f"{row['wall_time_s']['mean']:.0f}", f"{row['samples_per_s']['mean']:.0f}",
-                  ",".join(map(str, row["n_envs"]))]
+                  ",".join(map(str, row["n_envs"])), row["robot_path"]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
