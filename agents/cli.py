@@ -18,8 +18,11 @@ def add_parsers(subparsers) -> None:
                                                       "(default: binary for ppo/dqn, continuous for sac)")
     p.add_argument("--timesteps", type=int, metavar="N", help="total timesteps (default: the file's n_timesteps)")
     p.add_argument("--n-envs", type=int, metavar="K",
-                   help="parallel envs; K > 1 steps them in one NativeVecEnv on the leg envs (C kernel), "
-                        "a SubprocVecEnv on the monopod (default: the file's)")
+                   help="parallel envs (default: one per core on the leg envs, the file's n_envs on the monopod)")
+    p.add_argument("--vec-env", default="auto", choices=("auto", "native", "dummy", "subproc"),
+                   help="how the envs are stepped: auto (default): K > 1 leg envs in one NativeVecEnv (the C "
+                        "kernel's batch call on every core), one env in a DummyVecEnv, other envs in a "
+                        "SubprocVecEnv")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the model and the envs (default: 0)")
     p.add_argument("--name", metavar="RUN", help="run name (default: ALGO-ENV-MODE-sSEED)")
     p.add_argument("--resume", action="store_true", help="continue RUN from its newest checkpoint")
@@ -95,6 +98,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                            eval_freq=args.eval_freq,
                            eval_episodes=args.eval_episodes, checkpoint_freq=args.checkpoint_freq,
                            runs_dir=Path(args.runs_dir), progress=not args.no_progress, hyperparams=overrides,
+                           vec_env=args.vec_env,
                            export=args.export)
         if grouped:
             return _train_group(args, req, {k: v for k, v in sweep.items() if len(v) > 1})

@@ -68,6 +68,8 @@ class TrainRequest:
     runs_dir: Path = rf.RUNS_DIR
     hyperparams_dir: Path = HYPERPARAMS_DIR
     progress: bool = True
+    vec_env: str = "auto"
+    """``auto``, ``native``, ``dummy`` or ``subproc`` (:func:`vec_env_kind`)."""
     hyperparams: dict = field(default_factory=dict)
     """Hyper-parameters that replace the file's (a point of a sweep), e.g. ``{"learning_rate": 1e-3}``."""
     export: bool = False
@@ -143,6 +145,7 @@ def _plan(req: TrainRequest) -> dict:
         "name": name, "run_dir": str(run), "env_id": req.env_id, "env_kwargs": env_kwargs, "algo": req.algo,
         "seed": int(req.seed), "timesteps": timesteps, "n_envs": n_envs, "hyperparams": hp.raw,
         "hyperparam_overrides": dict(req.hyperparams),
+        "vec_env": vec_env_kind(req.env_id, n_envs, req.vec_env),
         "hyperparams_file": str(Path(req.hyperparams_dir) / f"{req.algo}.yml"),
         "eval_freq": int(req.eval_freq or max(timesteps // EVALS_PER_RUN, 1)),
         "eval_episodes": int(req.eval_episodes),
@@ -151,22 +154,43 @@ def _plan(req: TrainRequest) -> dict:
     }
 
 
+VEC_ENVS = ("auto", "native", "dummy", "subproc")
+"""``--vec-env`` choices; ``auto`` is :func:`vec_env_kind`'s choice."""
+
+
+def vec_env_kind(env_id: str, n_envs: int, asked: str = "auto") -> str:
+    """The VecEnv the training envs run in: ``asked``, or for ``auto`` the native vector env for several leg
+    envs, SB3's DummyVecEnv for one env (a single env's own C tick is faster than a vector env of one,
+    docs/performance.md), SubprocVecEnv for several envs of another kind."""
+    from vllsa_gym.agents.native_vec_env import has_native_vector_env
+
+    if asked not in VEC_ENVS:
+        raise AgentConfigError(f"--vec-env {asked!r} is not valid; valid: {list(VEC_ENVS)}")
+    if asked == "native" and not has_native_vector_env(env_id):
+        raise AgentConfigError(f"--vec-env native: {env_id} has no native vector env; valid: dummy, subproc, auto")
+    if asked != "auto":
+        return asked
+    if n_envs == 1:
+        return "dummy"
+    return "native" if has_native_vector_env(env_id) else "subproc"
+
+
 def _vec_env(config: dict, seed: int):
-    """The training envs: the leg envs in their native vector env
-    (:class:`~vllsa_gym.agents.native_vec_env.NativeVecEnv`, one process, the ticks of all envs in
-    one C call on every core), other envs in SB3's DummyVecEnv (one) or SubprocVecEnv (several).
-    Env i is seeded ``seed + i`` in each."""
+    """The training envs (:func:`vec_env_kind`): the native vector env
+    (:class:`~vllsa_gym.agents.native_vec_env.NativeVecEnv`, one process, the ticks of all envs in one C
+    call on every core), SB3's DummyVecEnv or SubprocVecEnv.  Env i is seeded ``seed + i`` in each."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    from vllsa_gym.agents.native_vec_env import NativeVecEnv, has_native_vector_env
+    from vllsa_gym.agents.native_vec_env import NativeVecEnv
 
-    if has_native_vector_env(config["env_id"]):
+    kind = config.get("vec_env", vec_env_kind(config["env_id"], config["n_envs"]))
+    if kind == "native":
         venv = VecMonitor(NativeVecEnv(config["env_id"], config["n_envs"], config["env_kwargs"]))
         venv.seed(seed)
         return venv
     factory = functools.partial(make_env, config["env_id"], config["env_kwargs"])
-    cls = SubprocVecEnv if config["n_envs"] > 1 else DummyVecEnv
+    cls = SubprocVecEnv if kind == "subproc" else DummyVecEnv
     return make_vec_env(factory, n_envs=config["n_envs"], seed=seed, vec_env_cls=cls)
 
 
@@ -296,7 +320,7 @@ def _card(config: dict, steps: int, evaluation: dict) -> dict:
     wall_total = sum(s["wall_s"] for s in config["segments"])
     card = {k: config[k] for k in ("name", "env_id", "env_kwargs", "algo", "seed", "n_envs", "hyperparams")}
     card.update({
-        "hyperparam_overrides": config.get("hyperparam_overrides", {}), "vec_env": vec_env_name(config["env_id"]),
+        "hyperparam_overrides": config.get("hyperparam_overrides", {}), "vec_env": config.get("vec_env"),
         "timesteps": steps, "wall_time_s": wall_total,
         "samples_per_s": trained / wall_total if wall_total > 0 else None,
         "segments": config["segments"], "evaluation": evaluation, "eval_seed_offset": EVAL_SEED_OFFSET,
@@ -306,13 +330,6 @@ def _card(config: dict, steps: int, evaluation: dict) -> dict:
         "command": command_line(config),
     })
     return card
-
-
-def vec_env_name(env_id: str) -> str:
-    """The VecEnv class :func:`_vec_env` steps ``env_id``'s training envs in (for the card)."""
-    from vllsa_gym.agents.native_vec_env import has_native_vector_env
-
-    return "NativeVecEnv" if has_native_vector_env(env_id) else "DummyVecEnv/SubprocVecEnv"
 
 
 def _sigterm_as_interrupt():
@@ -331,7 +348,8 @@ def command_line(config: dict) -> str:
     kwargs = " ".join(f"--env-kwarg {k}={v!r}" for k, v in config["env_kwargs"].items() if k != "action_mode")
     return (f"vllsa train --env {config['env_id']} --algo {config['algo']} "
             f"--action-mode {config['env_kwargs']['action_mode']} --timesteps {config['timesteps']} "
-            f"--n-envs {config['n_envs']} --seed {config['seed']} --name {config['name']}"
+            f"--n-envs {config['n_envs']} --vec-env {config.get('vec_env', 'auto')} --seed {config['seed']} "
+            f"--name {config['name']}"
             + (f" {kwargs}" if kwargs else "")
             + "".join(f" --sweep {k}={v!r}" for k, v in config.get("hyperparam_overrides", {}).items()))
 

@@ -7,9 +7,10 @@ core), in one run, both sides with the hyper-parameters of
 ``agents/hyperparams/ppo.yml``'s InPlaceHop-v0 entry (n_steps per env, batch,
 epochs, network, VecNormalize), torch on one thread, ``--timesteps`` samples:
 
-* ``vllsa``: the model and envs that ``vllsa train`` builds
-  (:func:`vllsa_gym.agents.train._plan` and ``_build``: the native vector env of
-  K envs under VecMonitor and VecNormalize), action mode binary;
+* ``vllsa (V)``: the model and envs that ``vllsa train --vec-env V`` builds
+  (:func:`vllsa_gym.agents.train._plan` and ``_build``: K envs in the native
+  vector env or SB3's DummyVecEnv, under VecMonitor / Monitor and VecNormalize),
+  action mode binary; the row marked ``default`` is ``--vec-env auto``;
 * ``Hopper-v5``: SB3's PPO on ``make_vec_env("Hopper-v5", K)`` (DummyVecEnv of
   Gymnasium's MuJoCo env, Monitor-wrapped) under the same VecNormalize.
 
@@ -71,12 +72,13 @@ def measure(model, timesteps: int) -> dict:
             "update": clock["update"]}
 
 
-def vllsa_model(n_envs: int, timesteps: int, runs_dir: Path):
-    """The PPO model and envs ``vllsa train --env InPlaceHop-v0 --algo ppo --n-envs K`` builds."""
+def vllsa_model(n_envs: int, timesteps: int, runs_dir: Path, vec_env: str = "auto"):
+    """The PPO model and envs ``vllsa train --env InPlaceHop-v0 --algo ppo --n-envs K --vec-env V`` builds."""
     from vllsa_gym.agents.train import TrainRequest, _build, _plan
 
     config = _plan(TrainRequest(env_id=IN_PLACE, algo="ppo", action_mode="binary", timesteps=timesteps,
-                                n_envs=n_envs, name=f"speed-{n_envs}", runs_dir=runs_dir, progress=False))
+                                n_envs=n_envs, name=f"speed-{n_envs}-{vec_env}", runs_dir=runs_dir, progress=False,
+                                vec_env=vec_env))
     model, _ = _build(config, Path(config["run_dir"]), None)
     model.tensorboard_log = None
     return model
@@ -102,7 +104,7 @@ def main(argv=None) -> None:
     import torch
 
     import vllsa_gym.envs  # noqa: F401 - registers the ids
-    from vllsa_gym.agents.train import TORCH_THREADS, default_n_envs
+    from vllsa_gym.agents.train import TORCH_THREADS, default_n_envs, vec_env_kind
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--timesteps", type=int, default=4096, help="samples per side and K (default 4096)")
@@ -117,9 +119,13 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory(prefix="vllsa-train-speed-") as tmp:
         for k in ks:
             best: dict[str, dict] = {}
+            auto = vec_env_kind(IN_PLACE, k)
+            sides = [(f"vllsa ({auto}, default)", auto), *((f"vllsa ({v})", v) for v in ("native", "dummy")
+                                                           if v != auto), (HOPPER, None)]
             for r in range(args.repeats):
-                for side, make in (("vllsa", lambda: vllsa_model(k, args.timesteps, Path(tmp) / f"r{r}")),
-                                   (HOPPER, lambda: hopper_model(k))):
+                for side, vec_env in sides:
+                    make = (lambda: hopper_model(k)) if vec_env is None else (
+                        lambda: vllsa_model(k, args.timesteps, Path(tmp) / f"r{r}", vec_env))
                     result = measure(make(), args.timesteps)
                     if side not in best or result["rate"] > best[side]["rate"]:
                         best[side] = result
@@ -134,7 +140,8 @@ def main(argv=None) -> None:
                   f"{r['update']:.2f} | {r['wall']:.2f} |")
     print()
     for k, best in rows:
-        print(f"K = {k}: vllsa / Hopper-v5 = {best['vllsa']['rate'] / best[HOPPER]['rate']:.2f}")
+        ratios = ", ".join(f"{side} {r['rate'] / best[HOPPER]['rate']:.2f}" for side, r in best.items() if side != HOPPER)
+        print(f"K = {k}: samples/s / Hopper-v5's: {ratios}")
 
 
 if __name__ == "__main__":

@@ -73,7 +73,8 @@ def test_run_writes_model_card_checkpoints_and_curves(ppo_run):
     assert card["env_id"] == IN_PLACE and card["algo"] == "ppo" and card["seed"] == 3
     assert card["env_kwargs"] == {"action_mode": "binary", **SHORT}
     # by default one env per core, stepped in the native vector env
-    assert card["n_envs"] == (os.cpu_count() or 1) and card["vec_env"] == "NativeVecEnv"
+    cores = os.cpu_count() or 1
+    assert card["n_envs"] == cores and card["vec_env"] == ("native" if cores > 1 else "dummy")
     assert card["timesteps"] == 256 and card["wall_time_s"] > 0 and card["samples_per_s"] > 0
     assert {"return_mean", "lift_mean", "energy_mean"} <= set(card["evaluation"])
     assert "git_commit" in card and card["command"].startswith("vllsa train")

@@ -51,7 +51,7 @@ def test_two_seeds_train_in_parallel_on_a_local_ray(hp_dir, tmp_path, monkeypatc
     cards = [json.loads((r / rf.CARD).read_text()) for r in runs]
     assert [c["seed"] for c in cards] == [0, 1] and all(c["n_envs"] == 2 and c["timesteps"] == 128 for c in cards)
     assert all(c["wall_time_s"] > 0 and c["samples_per_s"] > 0 and "git_commit" in c for c in cards)
-    assert cards[0]["vec_env"] == "NativeVecEnv"
+    assert cards[0]["vec_env"] == "native"
     files = sd.write_group_summary(runs, tmp_path / "grp-seeds")
     summary = json.loads(files[1].read_text())["grp"]
     lifts = [c["evaluation"]["lift_mean"] for c in cards]
