@@ -25,6 +25,7 @@ runtime and sim-leg are the fixed-hip leg), so a policy trained on the boom
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import tempfile
 import uuid
@@ -105,8 +106,7 @@ def bus_hop(loaded, out_dir: Path):
     """The runtime's hop over a ``virtual`` CAN bus in lockstep with the sim-leg: (ticks after the jump, phase)
     of each phase change read back from its trace CSV, the highest foot point the leg saw [m], and the
     runtime's :class:`~vllsa_gym.deploy.runtime.RunResult`.  The frame log and trace go to ``out_dir``."""
-    import can
-
+    from vllsa_gym.deploy.bus import open_bus
     from vllsa_gym.deploy.logs import FrameLog, TraceLog, read_trace
     from vllsa_gym.deploy.runtime import DeployRuntime, RuntimeConfig
     from vllsa_gym.deploy.safety import SafetyLimits
@@ -115,8 +115,8 @@ def bus_hop(loaded, out_dir: Path):
 
     out_dir.mkdir(parents=True, exist_ok=True)
     channel = f"robot-check-{uuid.uuid4()}"
-    ctl_bus = can.Bus(interface="virtual", channel=channel)
-    leg_bus = can.Bus(interface="virtual", channel=channel)
+    ctl_bus = open_bus("virtual", channel)
+    leg_bus = open_bus("virtual", channel)
     try:
         sim = SimLeg(leg_bus, "lockstep")
         config = RuntimeConfig(listen_time=0.0, session_id=SESSION, fault_hold_time=0.01,
@@ -174,9 +174,7 @@ def check_robot_path(policy, out_dir: Path | None = None) -> RobotPathResult:
     from vllsa_gym.deploy.policies import LoadedPolicy, load_policy
 
     loaded = policy if isinstance(policy, LoadedPolicy) else load_policy(policy)
-    try:
-        import can  # noqa: F401 - the virtual bus
-    except ImportError:
+    if importlib.util.find_spec("can") is None:  # the deploy extra's python-can: the virtual bus
         return RobotPathResult(loaded.name, False, None, 'python-can is not installed; valid: '
                                'pip install "vllsa-gym[deploy]" to check the robot path')
     if loaded.gains not in ROBOT_PATH_GAINS:
