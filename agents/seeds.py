@@ -50,8 +50,26 @@ def parse_sweep(items: list[str] | None) -> dict[str, list]:
             raise AgentConfigError(f"--sweep {item!r} is not valid; valid: NAME=V1,V2,... e.g. learning_rate=3e-4,1e-3")
         if key in sweep:
             raise AgentConfigError(f"--sweep names {key!r} twice; valid: each hyper-parameter once")
-        sweep[key] = [_literal(v) for v in values.split(",")]
+        sweep[key] = [_literal(v) for v in _top_level_split(values)]
     return sweep
+
+
+def _top_level_split(text: str) -> list[str]:
+    """``text`` split at the commas outside brackets and quotes (``[64,64],[32]`` is two values)."""
+    parts, depth, quote, start = [], 0, None, 0
+    for i, ch in enumerate(text):
+        if quote:
+            quote = None if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "([{":
+            depth += 1
+        elif ch in ")]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    return parts + [text[start:]]
 
 
 def _literal(text: str):

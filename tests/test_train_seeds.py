@@ -91,6 +91,8 @@ def test_a_rerun_skips_finished_seeds_and_resumes_an_interrupted_one(hp_dir, tmp
 def test_sweep_points_name_the_runs_and_set_the_hyperparameters(hp_dir, tmp_path):
     sweep = sd.parse_sweep(["learning_rate=3e-4,1e-3", "n_epochs=1,2"])
     assert sweep == {"learning_rate": [3e-4, 1e-3], "n_epochs": [1, 2]}
+    nets = sd.parse_sweep(['policy_kwargs="dict(net_arch=[64, 64])","dict(net_arch=[32])"', "clip_range=lin_0.2,0.1"])
+    assert nets == {"policy_kwargs": ["dict(net_arch=[64, 64])", "dict(net_arch=[32])"], "clip_range": ["lin_0.2", 0.1]}
     requests = sd.plan_runs(_request(hp_dir, tmp_path, n_envs=None), [5], sweep)
     assert [r.name for r in requests] == ["grp-learning_rate=0.0003-n_epochs=1-s5", "grp-learning_rate=0.0003-n_epochs=2-s5",
                                           "grp-learning_rate=0.001-n_epochs=1-s5", "grp-learning_rate=0.001-n_epochs=2-s5"]
