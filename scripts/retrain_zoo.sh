@@ -12,7 +12,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-TIMESTEPS=${TIMESTEPS:-50000}  # per seed; ~270 samples/s per run with 3 runs on 2 cores (docs/agents.md)
+TIMESTEPS=${TIMESTEPS:-64000}  # per seed; ~350 samples/s per run with 3 runs on 2 cores (docs/agents.md)
 WORKERS=${WORKERS:-3}          # Ray CPUs: the 3 seeds at once (2 cores: the kernel's C calls and torch interleave)
 ZOO=${ZOO:-agents/zoo}
 BENCH_OUT=${BENCH_OUT:-out/bench}
