@@ -12,6 +12,7 @@ from __future__ import annotations
 import datetime
 import functools
 import json
+import os
 import platform
 import signal
 import subprocess
@@ -67,6 +68,13 @@ class TrainRequest:
     runs_dir: Path = rf.RUNS_DIR
     hyperparams_dir: Path = HYPERPARAMS_DIR
     progress: bool = True
+    vec_env: str = "auto"
+    """``auto``, ``native``, ``dummy`` or ``subproc`` (:func:`vec_env_kind`)."""
+    hyperparams: dict = field(default_factory=dict)
+    """Hyper-parameters that replace the file's (a point of a sweep), e.g. ``{"learning_rate": 1e-3}``."""
+    export: bool = False
+    """After training: ``vllsa export`` the run (npz + json + ONNX) and check it on the robot path
+    (:mod:`vllsa_gym.agents.robot_check`), both recorded in the card."""
 
 
 def make_env(env_id: str, env_kwargs: dict):
@@ -74,6 +82,14 @@ def make_env(env_id: str, env_kwargs: dict):
     import gymnasium as gym
 
     return gym.make(env_id, **env_kwargs)
+
+
+def default_n_envs(env_id: str, hp_n_envs: int) -> int:
+    """Envs when ``--n-envs`` is not given: one per core on a leg env (its native vector env steps them on
+    every core in one C call), the hyper-parameter file's ``n_envs`` on the others."""
+    from vllsa_gym.agents.native_vec_env import has_native_vector_env
+
+    return max(os.cpu_count() or 1, 1) if has_native_vector_env(env_id) else int(hp_n_envs)
 
 
 def default_name(env_id: str, algo: str, action_mode: str, seed: int) -> str:
@@ -101,14 +117,17 @@ def _plan(req: TrainRequest) -> dict:
         env_kwargs["action_mode"] = req.action_mode
     env_kwargs.setdefault("action_mode", DEFAULT_MODE[req.algo])
     check_pairing(req.algo, env_kwargs["action_mode"])
-    hp = load_hyperparams(req.algo, req.env_id, req.hyperparams_dir)
+    hp = load_hyperparams(req.algo, req.env_id, req.hyperparams_dir, req.hyperparams)
     name = req.name or default_name(req.env_id, req.algo, env_kwargs["action_mode"], req.seed)
     run = Path(req.runs_dir) / name
     if req.resume:
         if not (run / rf.CONFIG).is_file():
             raise AgentConfigError(f"--resume: run {run} has no {rf.CONFIG}; start it without --resume")
         config = rf.read_json(run / rf.CONFIG)
-        for key, asked in (("env_id", req.env_id), ("algo", req.algo), ("env_kwargs", env_kwargs)):
+        config.setdefault("hyperparam_overrides", {})  # runs from before sweeps
+        asks = (("env_id", req.env_id), ("algo", req.algo), ("env_kwargs", env_kwargs),
+                ("hyperparam_overrides", dict(req.hyperparams)))
+        for key, asked in asks:
             if config[key] != asked:
                 raise AgentConfigError(f"--resume: run {run} has {key}={config[key]!r}, this command asks "
                                        f"{asked!r}; valid: the same values, or a new --name")
@@ -118,13 +137,15 @@ def _plan(req: TrainRequest) -> dict:
     if (run / rf.CONFIG).exists():
         raise AgentConfigError(f"run {run} exists already; valid: --resume to continue it, or another --name")
     timesteps = int(req.timesteps if req.timesteps is not None else hp.n_timesteps)
-    n_envs = int(req.n_envs if req.n_envs is not None else hp.n_envs)
+    n_envs = int(req.n_envs if req.n_envs is not None else default_n_envs(req.env_id, hp.n_envs))
     for label, value in (("--timesteps", timesteps), ("--n-envs", n_envs)):
         if value < 1:
             raise AgentConfigError(f"{label} {value} is not valid; valid: an integer >= 1")
     return {
         "name": name, "run_dir": str(run), "env_id": req.env_id, "env_kwargs": env_kwargs, "algo": req.algo,
         "seed": int(req.seed), "timesteps": timesteps, "n_envs": n_envs, "hyperparams": hp.raw,
+        "hyperparam_overrides": dict(req.hyperparams),
+        "vec_env": vec_env_kind(req.env_id, n_envs, req.vec_env),
         "hyperparams_file": str(Path(req.hyperparams_dir) / f"{req.algo}.yml"),
         "eval_freq": int(req.eval_freq or max(timesteps // EVALS_PER_RUN, 1)),
         "eval_episodes": int(req.eval_episodes),
@@ -133,21 +154,43 @@ def _plan(req: TrainRequest) -> dict:
     }
 
 
+VEC_ENVS = ("auto", "native", "dummy", "subproc")
+"""``--vec-env`` choices; ``auto`` is :func:`vec_env_kind`'s choice."""
+
+
+def vec_env_kind(env_id: str, n_envs: int, asked: str = "auto") -> str:
+    """The VecEnv the training envs run in: ``asked``, or for ``auto`` the native vector env for several leg
+    envs, SB3's DummyVecEnv for one env (a single env's own C tick is faster than a vector env of one,
+    docs/performance.md), SubprocVecEnv for several envs of another kind."""
+    from vllsa_gym.agents.native_vec_env import has_native_vector_env
+
+    if asked not in VEC_ENVS:
+        raise AgentConfigError(f"--vec-env {asked!r} is not valid; valid: {list(VEC_ENVS)}")
+    if asked == "native" and not has_native_vector_env(env_id):
+        raise AgentConfigError(f"--vec-env native: {env_id} has no native vector env; valid: dummy, subproc, auto")
+    if asked != "auto":
+        return asked
+    if n_envs == 1:
+        return "dummy"
+    return "native" if has_native_vector_env(env_id) else "subproc"
+
+
 def _vec_env(config: dict, seed: int):
-    """The training envs: one env in SB3's DummyVecEnv; several leg envs in the native vector env
-    (:class:`~vllsa_gym.agents.native_vec_env.NativeVecEnv`, one process on every core), other envs
-    in SB3's SubprocVecEnv.  Env i is seeded ``seed + i`` in each."""
+    """The training envs (:func:`vec_env_kind`): the native vector env
+    (:class:`~vllsa_gym.agents.native_vec_env.NativeVecEnv`, one process, the ticks of all envs in one C
+    call on every core), SB3's DummyVecEnv or SubprocVecEnv.  Env i is seeded ``seed + i`` in each."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    from vllsa_gym.agents.native_vec_env import NativeVecEnv, has_native_vector_env
+    from vllsa_gym.agents.native_vec_env import NativeVecEnv
 
-    if config["n_envs"] > 1 and has_native_vector_env(config["env_id"]):
+    kind = config.get("vec_env", vec_env_kind(config["env_id"], config["n_envs"]))
+    if kind == "native":
         venv = VecMonitor(NativeVecEnv(config["env_id"], config["n_envs"], config["env_kwargs"]))
         venv.seed(seed)
         return venv
     factory = functools.partial(make_env, config["env_id"], config["env_kwargs"])
-    cls = SubprocVecEnv if config["n_envs"] > 1 else DummyVecEnv
+    cls = SubprocVecEnv if kind == "subproc" else DummyVecEnv
     return make_vec_env(factory, n_envs=config["n_envs"], seed=seed, vec_env_cls=cls)
 
 
@@ -155,7 +198,8 @@ def _build(config: dict, run: Path, point: rf.ResumePoint | None):
     """(model, venv) new, or restored from a saved state."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    hp = load_hyperparams(config["algo"], config["env_id"], Path(config["hyperparams_file"]).parent)
+    hp = load_hyperparams(config["algo"], config["env_id"], Path(config["hyperparams_file"]).parent,
+                          config.get("hyperparam_overrides"))
     venv = _vec_env(config, config["seed"] + (point.steps if point else 0))
     tb = str(run / rf.TENSORBOARD)
     if point is None:
@@ -249,6 +293,10 @@ def train(req: TrainRequest) -> Path:
     from vllsa_gym.agents.curves import plot_runs
 
     plot_runs([run], run / CURVE_FILE)
+    if req.export:
+        from vllsa_gym.agents.export import export_and_check
+
+        export_and_check(run)
     return run
 
 
@@ -272,6 +320,7 @@ def _card(config: dict, steps: int, evaluation: dict) -> dict:
     wall_total = sum(s["wall_s"] for s in config["segments"])
     card = {k: config[k] for k in ("name", "env_id", "env_kwargs", "algo", "seed", "n_envs", "hyperparams")}
     card.update({
+        "hyperparam_overrides": config.get("hyperparam_overrides", {}), "vec_env": config.get("vec_env"),
         "timesteps": steps, "wall_time_s": wall_total,
         "samples_per_s": trained / wall_total if wall_total > 0 else None,
         "segments": config["segments"], "evaluation": evaluation, "eval_seed_offset": EVAL_SEED_OFFSET,
@@ -299,8 +348,10 @@ def command_line(config: dict) -> str:
     kwargs = " ".join(f"--env-kwarg {k}={v!r}" for k, v in config["env_kwargs"].items() if k != "action_mode")
     return (f"vllsa train --env {config['env_id']} --algo {config['algo']} "
             f"--action-mode {config['env_kwargs']['action_mode']} --timesteps {config['timesteps']} "
-            f"--n-envs {config['n_envs']} --seed {config['seed']} --name {config['name']}"
-            + (f" {kwargs}" if kwargs else ""))
+            f"--n-envs {config['n_envs']} --vec-env {config.get('vec_env', 'auto')} --seed {config['seed']} "
+            f"--name {config['name']}"
+            + (f" {kwargs}" if kwargs else "")
+            + "".join(f" --sweep {k}={v!r}" for k, v in config.get("hyperparam_overrides", {}).items()))
 
 
 def _write_json(path: Path, payload: dict) -> None:

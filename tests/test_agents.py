@@ -72,6 +72,9 @@ def test_run_writes_model_card_checkpoints_and_curves(ppo_run):
     card = json.loads((ppo_run / rf.CARD).read_text())
     assert card["env_id"] == IN_PLACE and card["algo"] == "ppo" and card["seed"] == 3
     assert card["env_kwargs"] == {"action_mode": "binary", **SHORT}
+    # by default one env per core, stepped in the native vector env
+    cores = os.cpu_count() or 1
+    assert card["n_envs"] == cores and card["vec_env"] == ("native" if cores > 1 else "dummy")
     assert card["timesteps"] == 256 and card["wall_time_s"] > 0 and card["samples_per_s"] > 0
     assert {"return_mean", "lift_mean", "energy_mean"} <= set(card["evaluation"])
     assert "git_commit" in card and card["command"].startswith("vllsa train")
@@ -120,7 +123,9 @@ def test_resume_after_an_interruption_continues_the_count(hp_dir, tmp_path, monk
         return True
 
     monkeypatch.setattr(TqdmCallback, "_on_step", interrupting_step)
-    req = request(hp_dir, tmp_path, name="cut", timesteps=256, eval_freq=64, checkpoint_freq=1000, progress=True)
+    # one env: a rollout of n_steps = 64 samples, so 320 is a whole number of rollouts
+    req = request(hp_dir, tmp_path, name="cut", timesteps=256, eval_freq=64, checkpoint_freq=1000, progress=True,
+                  n_envs=1)
     with pytest.raises(KeyboardInterrupt, match="--resume"):
         train(req)
     monkeypatch.undo()
@@ -137,7 +142,7 @@ def test_resume_after_an_interruption_continues_the_count(hp_dir, tmp_path, monk
     steps_logged = [e["timesteps"] for e in read_eval_log(run / rf.EVAL_LOG)]
     assert steps_logged == sorted(steps_logged) and steps_logged[-1] == 256
     # resuming a finished run with more timesteps continues from the final model
-    run = train(request(hp_dir, tmp_path, name="cut", timesteps=320, eval_freq=64, resume=True))
+    run = train(request(hp_dir, tmp_path, name="cut", timesteps=320, eval_freq=64, resume=True, n_envs=1))
     assert json.loads((run / rf.CARD).read_text())["timesteps"] == 320
 
 
@@ -428,20 +433,30 @@ def _exported_agent_returns(run: Path, seeds) -> tuple[list[float], list[int]]:
     return returns, steps
 
 
+def _shipped_inplace_binary() -> str:
+    """The name of a shipped in-place binary agent (skips where the zoo has none)."""
+    for run in rf.zoo_runs():
+        info = rf.run_info(run)
+        if info["env_id"] == IN_PLACE and info["env_kwargs"].get("action_mode") == "binary":
+            return run.name
+    pytest.skip("no in-place binary agent in agents/zoo/")
+
+
 @pytest.mark.slow
 def test_rl_zoo3_enjoys_a_zoo_agent_in_its_layout(tmp_path):
     from vllsa_gym.cli import main
 
-    assert main(["export", "ppo-inplace-binary-e20", "--rl-zoo", str(tmp_path / "rl-zoo")]) == 0
+    agent = _shipped_inplace_binary()
+    assert main(["export", agent, "--rl-zoo", str(tmp_path / "rl-zoo")]) == 0
     result = _rl_zoo("enjoy", "--algo", "ppo", "--env", IN_PLACE, "-f", tmp_path / "rl-zoo", "--exp-id", 1,
                      "--no-render", "-n", 200, cwd=tmp_path)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     rewards = [float(x) for x in re.findall(r"Episode Reward: (-?[\d.]+)", result.stdout)]
-    # the agent in the env of its card (energy_weight 0.02) as our own pickle-free runner plays it on today's
+    # the agent in the env of its card as our own pickle-free runner plays it on today's
     # model: rl-zoo3 runs the trained agent, not an untrained one (the card's return is of the model it was
     # trained on)
-    returns, steps = _exported_agent_returns(rf.ZOO_DIR / "ppo-inplace-binary-e20", seeds=range(3))
+    returns, steps = _exported_agent_returns(rf.ZOO_DIR / agent, seeds=range(3))
     assert rewards and all(abs(r - np.mean(returns)) < 0.1 for r in rewards), (rewards, returns)
     assert f"Episode Length {steps[0]}" in result.stdout
-    again = main(["export", "ppo-inplace-binary-e20", "--rl-zoo", str(tmp_path / "rl-zoo")])
+    again = main(["export", agent, "--rl-zoo", str(tmp_path / "rl-zoo")])
     assert again == 0 and (tmp_path / "rl-zoo" / "ppo" / "vllsa_gym-InPlaceHop-v0_2").is_dir()
