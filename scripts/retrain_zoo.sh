@@ -28,7 +28,7 @@ for old in ppo-inplace-binary-e1 ppo-inplace-binary-e20 ppo-inplace-vmc-w0.006 p
 done
 
 start=$(date +%s)
-for env in inplace boom; do
+for env in ${ENVS:-inplace boom}; do
     case $env in
         inplace) env_id=vllsa_gym/InPlaceHop-v0 ;;
         boom) env_id=vllsa_gym/BoomHop-v0 ;;
