@@ -61,6 +61,10 @@ class EpisodeResult:
     steps: int
     sim_error: str = ""
     hip_rise: float = math.nan
+    collided: bool | None = None
+    """Boom: the episode ended on the obstacle (None in place)."""
+    arc_reached: float = math.nan
+    """Boom: the hip's farthest arc from the start [m] (NaN in place)."""
 
     def key(self) -> tuple[str, str, int]:
         """Identity of the episode for resuming."""
@@ -106,11 +110,14 @@ def run_episode(env, policy, env_id: str, name: str, seed: int, reset_options: d
     hip_rise = float(trace["hip_height"][start:].max() - trace["hip_height"][start])
     lifts = [float(v) for v in info["hop_lifts"]]
     total = sum(energy.values())
+    boom = "obstacle_cleared" in info
     return EpisodeResult(
         env_id=env_id, policy=name, seed=seed, lift=lifts[-1] if lifts else 0.0, hop_lifts=lifts,
         peak_power=peaks, energy=energy, slider_share=energy["slider"] / total if total > 0 else 0.0,
         cleared=info.get("obstacle_cleared"), terminated=bool(terminated), truncated=bool(truncated), steps=steps,
         sim_error=info.get("sim_error", ""), hip_rise=hip_rise,
+        collided=bool(info["collided"]) if boom else None,
+        arc_reached=float(trace["arc"].max()) if boom else math.nan,
     )
 
 
@@ -228,6 +235,9 @@ def summarize(results: list[EpisodeResult]) -> dict:
             }
             if rs[0].cleared is not None:
                 row["cleared"] = float(np.mean([bool(r.cleared) for r in rs]))
+                row["collided"] = float(np.mean([bool(r.collided) for r in rs]))
+                row["arc_reached_mean"] = float(np.mean([r.arc_reached for r in rs]))
+                row["hops_mean"] = float(np.mean([len(r.hop_lifts) for r in rs]))
             table[env_id][name] = row
     return table
 

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 
 from vllsa_gym.baselines.bench import percent_change
 from vllsa_gym.hop_controller import hs_ls_switch_time, retraction_bound
+from vllsa_gym.paper_data import P0_NO_LOAD, SWITCH_TIME
 from vllsa_gym.params import JointMotorParams, RobotParams
 from vllsa_gym.vmc import BOOM_GAINS
 
@@ -256,15 +257,30 @@ def why(summary: dict) -> str:
         switch, bound = hs_ls_switch_time(BOOM_GAINS, RobotParams()), retraction_bound(BOOM_GAINS)
         vs_retract = percent_change(rows["VS"]["peak_power"]["retraction"]["knee"],
                                     rows["cHS"]["peak_power"]["retraction"]["knee"])
+        reach = "; ".join(f"{m} {rows[m].get('arc_reached_mean', float('nan')):.2f} m in"
+                          f" {rows[m].get('hops_mean', float('nan')):.1f} hops,"
+                          f" {100 * rows[m].get('collided', 0.0):.0f} % on the obstacle" for m in MODES)
+        others = {m: rows[m]["energy"]["hip"] + rows[m]["energy"]["knee"] for m in MODES}
+        cycle = P0_NO_LOAD * (SWITCH_TIME[("LS->HS", "small")] + SWITCH_TIME[("HS->LS", "small")])
+        hops_vs = max(rows["VS"].get("hops_mean", 1.0), 1.0)
+        needed = cycle * (1 - 0.022) / 0.022  # joint-motor energy per hop for a 2.2 % slider share [J]
         out += ["",
-                f"* **The boom** (cleared: {cleared}). No mode clears the obstacle at 1.5 m of arc: with the Fig. 7"
-                " set-points and no foot placement the leg does not place its hops (the paper gives no forward gait;"
-                " `docs/model.md`), so the cleared / not-cleared claims do not test the stiffness modes. The VS"
+                f"* **The boom** (cleared: {cleared}). The forward gait places the foot the same way for every mode"
+                f" (`docs/model.md`, \"Forward gait (boom)\"); the hip's farthest arc, the hops and the episodes"
+                f" that end on the obstacle: {reach}. The VS"
                 " leg waits for its switch at the boom's longer HS→LS stroke (65 → 11 N·m/rad, the slider at 98 mm,"
                 f" beyond the paper's measured 35-70 mm): the slider model takes {switch:.2f} s for it at h_e"
                 f" (retraction bound {bound:.2f} s), longer than a flight, so it lands before it tucks (hence its"
                 f" retraction peak, {vs_retract:+.0f} % against cHS, and its slider share); the sensitivity table's"
                 " slider-friction rows move that switch.",
+                f"* **Stiffness motor share.** By the paper's own Fig. 4c-d a VS hop's two switches cost at least"
+                f" P_0·(t_LS→HS + t_HS→LS) = {P0_NO_LOAD:.2f} W × {SWITCH_TIME[('LS->HS', 'small')] + SWITCH_TIME[('HS->LS', 'small')]:.2f} s"
+                f" = {cycle:.1f} J, so a 2.2 % share needs at least {needed:.0f} J per hop from the"
+                f" joint motors; the model's VS leg draws {others['VS'] / hops_vs:.0f} J per landed hop from them"
+                f" ({others['VS']:.1f} J in {hops_vs:.1f} hops) and its slider {rows['VS']['energy']['slider']:.1f} J"
+                f" ({100 * rows['VS']['slider_share']:.1f} %): the paper's switching power and its 2.2 % share hold"
+                f" together only if its joint motors drew {needed * hops_vs / max(others['VS'], 1e-9):.1f}× what the"
+                " datasheet-motor model draws.",
                 f"* **Stance power on the boom.** cHS's knee peaks at {stance:.0f} W in stance, so VS's change"
                 " relative to it is undefined (nan) or meaningless."]
     out += ["", "The modelling choices behind this are in `docs/model.md`."]

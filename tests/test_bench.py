@@ -222,3 +222,19 @@ def test_pareto_png_reads_back_with_each_agent_in_its_colour(tmp_path):
     assert _pixels_of(inplace, c2) == 0  # no third agent
     boom = matplotlib.image.imread(paths[1])
     assert _pixels_of(boom, c0) > 50 and _pixels_of(boom, c1) == 0
+
+
+def test_boom_episodes_record_how_far_the_hip_got_and_whether_it_hit_the_obstacle(tmp_path):
+    """The boom's row says how far each mode's hip got along the arc, in how many hops, and how often it ended on
+    the obstacle: what the reproduction report's boom paragraph is written from."""
+    specs = [PolicySpec("cHS", BASELINES["cHS"].make_policy, BASELINES["cHS"].env_kwargs)]
+    results = run_bench(["vllsa_gym/BoomHop-v0"], specs, episodes=1, out_dir=tmp_path, progress=False)
+    (r,) = results
+    assert r.collided in (True, False) and 0.2 < r.arc_reached < 3.0
+    row = summarize(load_results(tmp_path / "episodes.jsonl"))["vllsa_gym/BoomHop-v0"]["cHS"]
+    assert row["collided"] == float(r.collided) and row["arc_reached_mean"] == pytest.approx(r.arc_reached)
+    assert row["hops_mean"] == len(r.hop_lifts)
+    # in place there is neither
+    specs = [PolicySpec("cHS", BASELINES["cHS"].make_policy, BASELINES["cHS"].env_kwargs)]
+    (inplace,) = run_bench([IN_PLACE], specs, episodes=1, out_dir=tmp_path / "in_place", progress=False)
+    assert inplace.collided is None and np.isnan(inplace.arc_reached)

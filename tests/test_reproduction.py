@@ -73,3 +73,22 @@ def test_obstacle_table_reports_the_highest_height_every_episode_cleared():
     assert highest_cleared(sweep) == {"dMD": 0.06, "cLS": 0.12, "cHS": 0.24, "VS": None}
     text = obstacle_table(sweep)
     assert "| dMD | 100 % | 50 % | 0 % | 60 mm |" in text and "| VS | 0 % | 0 % | 0 % | none |" in text
+
+
+def test_report_derives_the_slider_share_bound_and_the_boom_reach_from_the_summary():
+    from vllsa_gym.baselines.reproduction import BOOM, IN_PLACE, MODES, why
+
+    def row(hip, knee, slider, arc, hops, collided):
+        groups = {g: {"hip": 1.0, "knee": 100.0} for g in ("jump", "retraction", "landing", "stance")}
+        return {"lift_mean": 0.2, "hip_rise_mean": 0.3, "energy": {"hip": hip, "knee": knee, "slider": slider},
+                "slider_share": slider / (hip + knee + slider), "peak_power": groups, "cleared": 0.0,
+                "collided": collided, "arc_reached_mean": arc, "hops_mean": hops}
+
+    boom = {m: row(40.0, 60.0, 2.0, 1.0, 3.0, 0.0) for m in MODES}
+    boom["VS"] = row(30.0, 30.0, 30.0, 1.37, 2.0, 1.0)
+    text = why({IN_PLACE: {m: row(5.0, 60.0, 2.0, 0.0, 1.0, 0.0) for m in MODES}, BOOM: boom})
+    # 23.48 W × (0.20 + 0.28) s = 11.3 J a hop; 2.2 % needs 11.27·0.978/0.022 = 501 J a hop from the joint motors;
+    # VS draws 60 J in 2 hops = 30 J a hop: the paper's figures need 501·2/60 = 16.7× that
+    assert "= 11.3 J" in text and "at least 501 J per hop" in text and "30 J per landed hop" in text
+    assert "16.7×" in text
+    assert "VS 1.37 m in 2.0 hops, 100 % on the obstacle" in text and "dMD 1.00 m in 3.0 hops, 0 % on" in text
