@@ -33,7 +33,7 @@ import dataclasses
 
 import numpy as np
 
-from vllsa_gym import forward_gait, leg_loop, phases
+from vllsa_gym import forward_gait, leg_dynamics, leg_loop, phases
 from vllsa_gym.envs import plant as leg_plant
 from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH
 from vllsa_gym.envs.native_library import SOURCE, kernel_available, load_kernel  # noqa: F401  (SOURCE: re-exported)
@@ -63,9 +63,10 @@ _CFG = (  # constants of an episode: (name, size)
     ("HIP_MOTOR", len(_MOTOR)), ("KNEE_MOTOR", len(_MOTOR)),
     # the controller: nominal model, VMC, phase machine
     ("C_THETA0", 1), ("C_I", 1), ("C_Q_MAX", 1), ("C_SPRING", 5), ("C_CONNECTED", 1),
+    ("OB_INERTIA", 9), ("OB_DT", 1),  # the foot-load observer (vllsa_gym.leg_dynamics)
     ("L_T", 1), ("L_S", 1), ("WEIGHT", 1), ("C_PEAK_HIP", 1), ("C_PEAK_KNEE", 1), ("C_K_T_HIP", 1), ("C_K_T_KNEE", 1),
     ("H_E_REACHED", 1), ("H_R_REACHED", 1), ("KNEE_LIMIT", 1), ("KNEE_CLEAR", 1), ("WAIT_TICKS", 1), ("N_TD", 1), ("N_SETTLE", 1), ("TD_DEPTH", 1),
-    ("TD_RATE", 1), ("TD_CURRENT", 1), ("TD_EXTEND_RATE", 1), ("TD_LOAD", 1), ("TD_MASS_RATE", 1), ("ARM_RATE", 1), ("SETTLE_RATE", 1), ("H0_LOW", 1), ("H0_HIGH", 1), ("CONTINUOUS_HOPS", 1),
+    ("TD_RATE", 1), ("TD_CURRENT", 1), ("TD_LOAD", 1), ("ARM_RATE", 1), ("SETTLE_RATE", 1), ("H0_LOW", 1), ("H0_HIGH", 1), ("CONTINUOUS_HOPS", 1),
     ("N_HOPS", 1), ("TIMEOUT", _N_PHASES), ("TARGETS", 2 * _N_PHASES), ("KP", 2 * _N_PHASES),
     ("KD", 2 * _N_PHASES), ("CONTACT", _N_PHASES),
     # the forward gait (vllsa_gym.forward_gait.ForwardGait; GAIT 0: none)
@@ -101,6 +102,7 @@ def _delay_block(prefix: str, width: int) -> tuple:
 
 _BLOCKS = {  # state blocks bound to the Python objects: name -> (C slots, the object of a LegHopEnv)
     "machine": (_block("PM_", phases.STATE_FIELDS), lambda env: env.controller.machine),
+    "observer": (_block("OB_", leg_dynamics.STATE_FIELDS), lambda env: env.controller.observer),
     "loop": (_block("LOOP_", leg_loop.STATE_FIELDS), lambda env: env.loop),
     "gait": (_block("GT_", forward_gait.STATE_FIELDS), lambda env: env.loop.gait),  # None: no gait, zeros
     "plant": (_block("", leg_plant.STATE_FIELDS), lambda env: env.plant),
@@ -271,8 +273,10 @@ class NativeTicker:
         put("C_PEAK_KNEE", vmc.tau_peak_knee)
         put("C_K_T_HIP", ctl.k_t_hip)
         put("C_K_T_KNEE", ctl.k_t_knee)
+        put("OB_INERTIA", ctl.observer.inertia.values())
+        put("OB_DT", ctl.observer.dt)
         for name in ("h_e_reached", "h_r_reached", "knee_limit", "knee_clear", "wait_ticks", "n_td", "n_settle", "td_depth", "td_rate",
-                     "td_current", "td_extend_rate", "td_load", "td_mass_rate", "arm_rate", "settle_rate"):
+                     "td_current", "td_load", "arm_rate", "settle_rate"):
             put(name.upper(), getattr(machine, name))
         put("H0_LOW", machine.h_0_low)
         put("H0_HIGH", machine.h_0_high)

@@ -108,7 +108,8 @@ def test_kernel_draws_the_noise_the_python_tick_draws():
 
 @pytest.mark.slow
 def test_kernel_equals_the_python_tick_over_whole_hops():
-    log = assert_same(BOOM, steps=150, **RETRACT, action_mode="binary", decimation=7, gait=None)
+    # seed 1: an episode with two landings before its end (the boom's episodes end in the third hop's flight)
+    log = assert_same(BOOM, steps=150, seed=1, **RETRACT, action_mode="binary", decimation=7, gait=None)
     lifts = max((entry[-1]["hop_lifts"] for entry in log), key=len)  # of the episode with the most hops
     assert len(lifts) >= 2 and min(lifts) > 0.05  # landings, with their lifts, went through the kernel
     log = assert_same(INPLACE, steps=100, action_mode="levels", decimation=33)

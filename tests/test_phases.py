@@ -143,7 +143,7 @@ def test_two_hops_restart_from_r0():
     h_0 = IN_PLACE_GAINS.h_0
     one = hop_profile(stance_h=h_0)
     h, h_dot, theta_K = measured(np.concatenate([one, one[21:]]))
-    m = HopPhaseMachine("in_place", dt=DT, leg=FLEXION_LEG, n_hops=2)
+    m = HopPhaseMachine("in_place", dt=DT, leg=FLEXION_LEG, n_hops=2, detector=JOINTS_ONLY)  # no currents here
     run(m, h, h_dot, theta_K)
     seq = [(e.phase, e.cause) for e in m.events]
     cycle = [(P.RETRACTION, "h_e_reached"), (P.EXTEND_BACK, "knee_limit"), (P.LANDING, "touchdown"),

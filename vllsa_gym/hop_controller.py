@@ -6,10 +6,10 @@ The same object runs in the simulator (:mod:`vllsa_gym.envs`) and on the robot
 1. r = (d, h), ṙ from the joint encoders (kinematics, eq. 17);
 2. the VLLSA's knee torque is estimated open-loop from the measured knee angle
    and slider position with the actuator model, eq. 1 (as the paper does);
-3. the foot force the drives apply, F̂ = J⁻ᵀ·(k_t·I_hip, k_t·I_knee + τ̂_knee), from
-   the measured motor currents (:meth:`HopController.foot_load`, the touchdown
-   detector's load);
-4. the phase machine of Sec. IV-B advances on h, ḣ, θ_K and F̂_h;
+3. the ground's force on the foot, F̂_z, from the drives' torques (the measured motor
+   currents, k_t·I, and τ̂_knee) less what the leg's own inertia needs for its measured
+   motion (:class:`~vllsa_gym.leg_dynamics.FootLoadObserver`, the touchdown detector's load);
+4. the phase machine of Sec. IV-B advances on h, ḣ, θ_K and F̂_z;
 5. VMC gives τ_J and the motor torques τ_M = τ_J − [0, τ_knee] (eq. 19-22).
 
 The stiffness is not decided here: the phase machine's bang-bang schedule is
@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from vllsa_gym.actuator import VLLSA, torque_unchecked
+from vllsa_gym.leg_dynamics import FootLoadObserver, leg_inertia
 from vllsa_gym.params import RobotParams
 from vllsa_gym.phases import HopPhaseMachine, Phase, PhaseDetectorParams
 from vllsa_gym.slider import switching_run
@@ -45,6 +46,9 @@ STIFFNESS_SETTINGS = {
     "boom": StiffnessSettings(low=11.0, high=65.0),
 }
 """Stiffness levels per gain set name."""
+
+MOUNT_OF_GAINS = {"in_place": "inplace", "boom": "boom"}
+"""The mount each gain set's experiment runs on (:data:`vllsa_gym.leg_dynamics.MOUNTS`): the rail in place, the boom."""
 
 
 def extension_deflection(gains: HopGainSet, params: RobotParams) -> float:
@@ -103,6 +107,8 @@ class HopController:
         vllsa_connected: False for the paper's dMD mode (spring off the knee).
         dt: control period [s].
         detector: the phase machine's thresholds and timeouts; default :class:`PhaseDetectorParams`.
+
+    The foot-load observer's leg inertia is that of the gain set's mount (:data:`MOUNT_OF_GAINS`).
     """
 
     def __init__(self, gains: HopGainSet | str = "in_place", params: RobotParams | None = None, n_hops: int = 1,
@@ -117,6 +123,8 @@ class HopController:
                                        retraction_bound=bound)
         self.k_t_hip, self.k_t_knee = self.params.hip_motor.k_t, self.params.knee_motor.k_t
         """The drives' torque constants [N·m/A] that turn measured currents into torques (the foot load)."""
+        self.observer = FootLoadObserver(leg_inertia(MOUNT_OF_GAINS[self.gains.name]), dt)
+        """The ground's force on the foot from the currents and the joints (the touchdown detector's load)."""
         self.actuator = VLLSA(self.params.spring)
         settings = STIFFNESS_SETTINGS[self.gains.name]
         self.x_low = self.actuator.slider_position_for(settings.low)
@@ -127,8 +135,9 @@ class HopController:
         reading of :class:`~vllsa_gym.params.LegParams`), i [-], q_max [rad]."""
 
     def reset(self) -> None:
-        """Back to the initial stance, events cleared."""
+        """Back to the initial stance, events cleared, the foot-load observer without a last tick."""
         self.machine.reset()
+        self.observer.reset()
 
     def command_jump(self) -> None:
         """The operator's jump command (INITIAL → EXTENSION)."""
@@ -151,15 +160,6 @@ class HopController:
         q = min(max((theta_K - self.theta0) / self.ratio, 0.0), self.q_max)
         return float(torque_unchecked(self.params.spring, q, slider_x)) / self.ratio
 
-    def foot_load(self, state, current_hip: float, current_knee: float, tau_vllsa: float) -> float:
-        """F̂_h [N]: the force along +h (down) that the drives apply at the foot, the h row of
-        J⁻ᵀ·(k_t·I_hip, k_t·I_knee + τ̂_knee), from the measured motor currents [A] and the spring's estimated
-        knee torque τ̂_knee [N·m] (``state``: the tick's :class:`~vllsa_gym.vmc.FootState`)."""
-        tau_hip = self.k_t_hip * current_hip
-        tau_knee = self.k_t_knee * current_knee + tau_vllsa
-        det = state.j00 * state.j11 - state.j10 * state.j01
-        return (state.j00 * tau_knee - state.j01 * tau_hip) / det
-
     def tick(self, theta_H: float, theta_K: float, dtheta_H: float, dtheta_K: float, slider_x: float,
              stiffness_ready: bool = True, target_offset: tuple[float, float] = (0.0, 0.0),
              current_hip: float = 0.0, current_knee: float = 0.0) -> TickOutput:
@@ -171,13 +171,14 @@ class HopController:
                 paper's VS robot waits for the switch to low stiffness).
             target_offset: (Δd, Δh) added to the phase's VMC target [m] (a policy's residuals).
             current_hip, current_knee: the drives' measured phase currents [A] (CAN feedback), for the
-                touchdown detector's load (:meth:`foot_load`).
+                touchdown detector's load (:attr:`observer`).
         """
         state = self.vmc.foot_state_single(theta_H, theta_K, dtheta_H, dtheta_K)
         m = self.machine
         tau_vllsa = self.vllsa_knee_torque(theta_K, slider_x)
-        m.update(state.h, state.h_dot, theta_K, stiffness_ready,
-                 self.foot_load(state, current_hip, current_knee, tau_vllsa))
+        load = self.observer.update(state, theta_H, theta_K, dtheta_H, dtheta_K, self.k_t_hip * current_hip,
+                                    self.k_t_knee * current_knee + tau_vllsa)
+        m.update(state.h, state.h_dot, theta_K, stiffness_ready, load)
         r_d = m.r_d
         off_d, off_h = target_offset
         if off_d or off_h:

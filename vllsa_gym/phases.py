@@ -41,16 +41,13 @@ force from the motor currents of their CAN feedback.
   VMC pushes the foot toward h_e in the air.  The detector arms once the leg
   has started to re-extend (ḣ > 0: at the start of the phase the leg is still
   moving up from the retraction).  ``"current"`` (default): it then fires on
-  an external load: the foot force the drives apply, F̂_h (from the measured
-  motor currents and the spring model, the ``foot_load`` input), minus what
-  the leg's own inertia needs for its measured acceleration, F̂_ext = F̂_h −
-  m_h·ḧ (ḧ the change of ḣ over the last tick), is at least
-  ``td_force_weights``·M_1·g, while the leg extends slower than
-  ``td_extend_speed`` (the range of that flight model) and the knee is off
-  its extension stop (the stop's reaction is a load too).  In free fall the
-  leg is weightless in the hip's frame, so nothing but the ground makes F̂_ext
-  large; the lightly damped boom PD's ringing shortens the leg at up to 5 m/s
-  in the air but pulls the foot up while doing so.  ``"joints"`` (the
+  the ground's force on the foot, F̂_z (the ``foot_load`` input: the drives'
+  torques from their measured currents and the spring model, less what the
+  leg's inertia needs for its measured motion,
+  :class:`~vllsa_gym.leg_dynamics.FootLoadObserver`), of at least
+  ``td_force_weights``·M_1·g, with the knee off both its stops (a stop's
+  reaction is a load the observer cannot tell from the ground's).  In flight
+  F̂_z is zero up to the inertia model's error.  ``"joints"`` (the
   detector before, from the encoders alone): compressed at least
   ``td_compression`` below h_e *and* shortening faster than ``td_speed``.
   Either needs the conditions for ``td_confirm_time`` in a row.  Thresholds
@@ -112,12 +109,11 @@ class PhaseEvent(NamedTuple):
 
 
 _NEVER = 2**62  # deadline tick of a phase without timeout
-STATE_FIELDS = ("tick", "phase", "start", "deadline", "hops", "td_n", "settle_n", "armed", "released", "h_dot_last")
+STATE_FIELDS = ("tick", "phase", "start", "deadline", "hops", "td_n", "settle_n", "armed", "released")
 """Slots of :attr:`HopPhaseMachine.state` (float64): ticks since the reset, the phase (int value), its entry
-tick, the tick of its timeout, EXTENSIONs entered, touchdown and settle confirmations in a row, the
-flags "touchdown detector armed" and "retraction released", and the last tick's ḣ [m/s] (for ḧ).  The C
-kernel keeps the same slots."""
-_TICK, _PHASE, _START, _DEADLINE, _HOPS, _TD_N, _SETTLE_N, _ARMED, _RELEASED, _H_DOT_LAST = range(len(STATE_FIELDS))
+tick, the tick of its timeout, EXTENSIONs entered, touchdown and settle confirmations in a row, and the
+flags "touchdown detector armed" and "retraction released".  The C kernel keeps the same slots."""
+_TICK, _PHASE, _START, _DEADLINE, _HOPS, _TD_N, _SETTLE_N, _ARMED, _RELEASED = range(len(STATE_FIELDS))
 TOUCHDOWN_DETECTORS = ("current", "joints")
 """Values of :attr:`PhaseDetectorParams.touchdown`: from the motor current and the joints (default), or from the
 joints alone (the detector before)."""
@@ -142,17 +138,9 @@ class PhaseDetectorParams:
     td_confirm_time: float = 0.002
     """Touchdown: the conditions for this long in a row [s]."""
     td_force_weights: float = 2.0
-    """Touchdown (``"current"``): external load F̂_ext at least this many times the robot's weight M_1·g [-]
-    (2: 75 N; in free flight the estimate stays below 61 N on the boom, 16 N in place, and a contact's impact
-    exceeds 138 N within its first 2 ms, docs/model.md)."""
-    td_extend_speed: float = 2.0
-    """Touchdown (``"current"``): the leg extends at most this fast, ḣ ≤ this [m/s].  The flight model F̂_h = m_h·ḧ
-    leaves out the velocity-product (Coriolis, centrifugal) terms, which grow as ḣ²: 80 N at the 7 m/s of an
-    unloaded push in the air (in-place VS), about 7 N at 2 m/s; the foot hitting the ground stops the
-    extension within 2-3 ms."""
-    td_leg_mass: float = 0.21
-    """Touchdown (``"current"``): m_h, the leg's apparent mass along h in flight [kg]: the least-squares fit of
-    F̂_h = m_h·ḧ over the free-flight ticks of the four modes (docs/model.md)."""
+    """Touchdown (``"current"``): the ground's force on the foot F̂_z at least this many times the robot's
+    weight M_1·g [-] (2: 75 N; in free flight the estimate stays within ±4 N on both mounts with the gait on,
+    a contact's first tick exceeds 400 N, docs/model.md)."""
     arm_speed: float = 0.0
     """Touchdown detector arms once ḣ exceeds this in EXTEND_BACK [m/s]."""
     stance_tol: float = 0.03
@@ -255,9 +243,7 @@ class HopPhaseMachine:
         self.td_rate = -det.td_speed  # ... and h_dot <= this [m/s]
         self.arm_rate = det.arm_speed
         self.td_current = det.touchdown == "current"
-        self.td_extend_rate = det.td_extend_speed  # "current": ḣ at most this [m/s] (the flight model's range)
-        self.td_load = det.td_force_weights * leg.M1 * leg.g  # "current": F̂_ext >= this [N] ...
-        self.td_mass_rate = det.td_leg_mass / self.dt  # ... with F̂_ext = foot_load − this·(ḣ − ḣ_last) [kg/s]
+        self.td_load = det.td_force_weights * leg.M1 * leg.g  # "current": F̂_z >= this [N]
         self.settle_rate = det.settle_speed
         self.h_0_low, self.h_0_high = g.h_0 - det.stance_tol, g.h_0 + det.stance_tol
         # per-phase outputs, indexed by Phase
@@ -381,10 +367,9 @@ class HopPhaseMachine:
         and the knee angle θ_K [rad]; returns the (new) phase.
 
         ``stiffness_ready``: the slider has reached the commanded stiffness
-        (releases the retraction, see the module docstring).  ``foot_load``: F̂_h [N], the force along +h
-        (down) that the drives apply at the foot over the last tick, from their measured currents
-        (:meth:`~vllsa_gym.hop_controller.HopController.foot_load`); the ``"current"`` touchdown detector
-        needs it.
+        (releases the retraction, see the module docstring).  ``foot_load``: F̂_z [N], the ground's force
+        on the foot (up) over the last tick, from the drives' measured currents and the joints
+        (:class:`~vllsa_gym.leg_dynamics.FootLoadObserver`); the ``"current"`` touchdown detector needs it.
 
         Raises:
             ValueError: on a non-finite input.
@@ -392,8 +377,7 @@ class HopPhaseMachine:
         if not math.isfinite(h + h_dot + theta_K + foot_load):
             raise _non_finite(h=h, h_dot=h_dot, theta_K=theta_K, foot_load=foot_load)
         st = self.state
-        tick, p, start, deadline, hops, td_n, settle_n, armed, released, h_dot_last = st.tolist()
-        st[_H_DOT_LAST] = h_dot
+        tick, p, start, deadline, hops, td_n, settle_n, armed, released = st.tolist()
         tick += 1.0
         st[_TICK] = tick
         p = int(p)
@@ -413,9 +397,8 @@ class HopPhaseMachine:
         elif p == _EXTEND_BACK:
             if h_dot > self.arm_rate and not armed:
                 st[_ARMED] = armed = 1.0
-            if self.td_current:  # shortened against an external load (the ground)
-                td = armed and h_dot <= self.td_extend_rate and theta_K >= self.knee_clear and \
-                    foot_load - self.td_mass_rate * (h_dot - h_dot_last) >= self.td_load
+            if self.td_current:  # an external load (the ground), the knee off its stops
+                td = armed and self.knee_clear <= theta_K < self.knee_limit and foot_load >= self.td_load
             else:  # compressed and shortening (joints only)
                 td = armed and h <= self.td_depth and h_dot <= self.td_rate
         elif p == _LANDING:
@@ -445,7 +428,7 @@ class HopPhaseMachine:
         st = self.state
         hops = st[_HOPS] + 1.0 if phase == _EXTENSION else st[_HOPS]
         # the counters and flags restart; the ready flag of the entering tick predates this phase's command
-        st[_PHASE:_H_DOT_LAST] = (phase, tick, tick + self.timeout_ticks[phase], hops, 0.0, 0.0, 0.0, 0.0)
+        st[_PHASE:] = (phase, tick, tick + self.timeout_ticks[phase], hops, 0.0, 0.0, 0.0, 0.0)
         self.events.append(PhaseEvent(int(tick), PHASES[phase], 0, cause))
 
 

@@ -179,6 +179,42 @@ static void delay_push(double *buf, int width, int ticks, double *start, double 
   memcpy(value, buf + ((int)*start) * width, sizeof(double) * width);
 }
 
+/* -- FootLoadObserver.update ---------------------------------------------------------------------------- */
+/* F̂_z [N], the ground's force on the foot over the last tick (vllsa_gym/leg_dynamics.py has the model); the
+   tick's generalized momentum goes to momentum[2] (the caller stores it once the tick cannot fail). */
+static double observe_load(const double *cfg, const double *st, double theta_H, double theta_K, double dtheta_H,
+                           double dtheta_K, double j00, double j01, double j10, double j11, double tau_hip,
+                           double tau_knee, double *momentum) {
+  const double *c = cfg + CFG_OB_INERTIA;
+  double a1 = c[0], a2 = c[1], a3 = c[2], a4 = c[3], b1 = c[4], b2 = c[5], w_xx = c[6], w_xz = c[7], w_zz = c[8];
+  double shank = theta_H - theta_K;
+  double c_s = cos(shank), s_s = sin(shank);
+  double w_s = dtheta_H - dtheta_K;
+  double vx_h = b1 * cos(theta_H) + b2 * c_s, vx_k = -(b2 * c_s);
+  double vz_h = b1 * sin(theta_H) + b2 * s_s, vz_k = -(b2 * s_s);
+  double ux_h = w_xx * vx_h + w_xz * vz_h, ux_k = w_xx * vx_k + w_xz * vz_k;
+  double uz_h = w_xz * vx_h + w_zz * vz_h, uz_k = w_xz * vx_k + w_zz * vz_k;
+  double c_k = cos(theta_K);
+  double m11 = a1 + 2.0 * a3 * c_k - (vx_h * ux_h + vz_h * uz_h);
+  double m12 = -(a4 + a3 * c_k) - (vx_h * ux_k + vz_h * uz_k);
+  double m22 = a2 - (vx_k * ux_k + vz_k * uz_k);
+  double p_hip = m11 * dtheta_H + m12 * dtheta_K;
+  double p_knee = m12 * dtheta_H + m22 * dtheta_K;
+  double sx = vx_h * dtheta_H + vx_k * dtheta_K;
+  double sz = vz_h * dtheta_H + vz_k * dtheta_K;
+  double wx = w_xx * sx + w_xz * sz, wz = w_xz * sx + w_zz * sz;
+  double beta_hip = wx * sz - wz * sx;
+  double beta_knee = -(a3 * sin(theta_K) * dtheta_H * w_s) - b2 * w_s * (wx * s_s - wz * c_s);
+  momentum[0] = p_hip;
+  momentum[1] = p_knee;
+  if (st[ST_OB_PRIMED] == 0.0) return 0.0;
+  double r_hip = (p_hip - st[ST_OB_P_HIP_LAST]) / cfg[CFG_OB_DT] - beta_hip - tau_hip;
+  double r_knee = (p_knee - st[ST_OB_P_KNEE_LAST]) / cfg[CFG_OB_DT] - beta_knee - tau_knee;
+  double l00 = j00 - ux_h, l01 = -j10 - uz_h;
+  double l10 = j01 - ux_k, l11 = -j11 - uz_k;
+  return (l00 * r_knee - l10 * r_hip) / (l00 * l11 - l01 * l10);
+}
+
 /* -- HopPhaseMachine._enter_single --------------------------------------------------------------- */
 static void enter_phase(const double *cfg, double *st, double *out, int phase) {
   st[ST_PM_PHASE] = phase;
@@ -194,8 +230,6 @@ static void enter_phase(const double *cfg, double *st, double *out, int phase) {
 static int machine_update(const double *cfg, double *st, double *out, double h, double h_dot, double theta_K,
                           int ready, double foot_load) {
   double tick = st[ST_PM_TICK] = st[ST_PM_TICK] + 1.0;
-  double h_dot_last = st[ST_PM_H_DOT_LAST];
-  st[ST_PM_H_DOT_LAST] = h_dot;
   int p = (int)st[ST_PM_PHASE];
   int next = -1, td = 0, quiet = 0;
   if (p == PHASE_EXTENSION) {
@@ -208,9 +242,9 @@ static int machine_update(const double *cfg, double *st, double *out, double h, 
     }
   } else if (p == PHASE_EXTEND_BACK) {
     if (h_dot > cfg[CFG_ARM_RATE]) st[ST_PM_ARMED] = 1.0;
-    if (cfg[CFG_TD_CURRENT] != 0.0) /* shortened against an external load (the ground) */
-      td = st[ST_PM_ARMED] != 0.0 && h_dot <= cfg[CFG_TD_EXTEND_RATE] && theta_K >= cfg[CFG_KNEE_CLEAR] &&
-           foot_load - cfg[CFG_TD_MASS_RATE] * (h_dot - h_dot_last) >= cfg[CFG_TD_LOAD];
+    if (cfg[CFG_TD_CURRENT] != 0.0) /* an external load (the ground), the knee off its stops */
+      td = st[ST_PM_ARMED] != 0.0 && cfg[CFG_KNEE_CLEAR] <= theta_K && theta_K < cfg[CFG_KNEE_LIMIT] &&
+           foot_load >= cfg[CFG_TD_LOAD];
     else /* compressed and shortening (joints only) */
       td = st[ST_PM_ARMED] != 0.0 && h <= cfg[CFG_TD_DEPTH] && h_dot <= cfg[CFG_TD_RATE];
   } else if (p == PHASE_LANDING) {
@@ -430,10 +464,11 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
     double q = py_min(py_max((theta_K - cfg[CFG_C_THETA0]) / cfg[CFG_C_I], 0.0), cfg[CFG_C_Q_MAX]);
     tau_est = spring_torque(cfg + CFG_C_SPRING, q, slider_x) / cfg[CFG_C_I];
   }
-  /* HopController.foot_load: the drives' foot force along h from the measured currents */
-  double load_hip = cfg[CFG_C_K_T_HIP] * in[SENS_CURRENT_HIP];
-  double load_knee = cfg[CFG_C_K_T_KNEE] * in[SENS_CURRENT_KNEE] + tau_est;
-  double foot_load = (j00 * load_knee - j01 * load_hip) / (j00 * j11 - j10 * j01);
+  /* FootLoadObserver.update: the ground's force on the foot from the drives' torques and the joints */
+  double momentum[2];
+  double foot_load = observe_load(cfg, st, theta_H, theta_K, dtheta_H, dtheta_K, j00, j01, j10, j11,
+                                  cfg[CFG_C_K_T_HIP] * in[SENS_CURRENT_HIP],
+                                  cfg[CFG_C_K_T_KNEE] * in[SENS_CURRENT_KNEE] + tau_est, momentum);
   if (!isfinite(fh + fh_dot + theta_K + foot_load)) return STATUS_CONTROLLER_INPUT;
   double saved[N_MACHINE]; /* the machine's slots: the only state changed before the torque check */
   memcpy(saved, st + ST_PM_TICK, sizeof saved);
@@ -459,6 +494,9 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
   double peak_h = cfg[CFG_C_PEAK_HIP], peak_k = cfg[CFG_C_PEAK_KNEE];
   tau_hip = tau_hip > peak_h ? peak_h : (tau_hip < -peak_h ? -peak_h : tau_hip);
   tau_kn = tau_kn > peak_k ? peak_k : (tau_kn < -peak_k ? -peak_k : tau_kn);
+  st[ST_OB_P_HIP_LAST] = momentum[0]; /* the observer's state, once the tick cannot fail */
+  st[ST_OB_P_KNEE_LAST] = momentum[1];
+  st[ST_OB_PRIMED] = 1.0;
   if (changed && cfg[CFG_GAIT] != 0.0) gait_on_phase(cfg, st, p, fd, fh, fh_dot); /* LegLoop.control */
   /* command delay, plant, feedback delay */
   double command[2] = {tau_hip, tau_kn};
