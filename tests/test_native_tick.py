@@ -58,7 +58,7 @@ def internal_state(env):
     plant, machine = env.plant, env.controller.machine
     delays = [d.state[:DelayLine.state_size(d.ticks, d.width)].tolist() for d in (env.command_delay, env.feedback_delay)]
     gait = None if env.loop.gait is None else env.loop.gait.state.tolist()
-    return (machine.state.tolist(), env.loop.state.tolist(), gait, plant.state.tolist(), env.state.tolist(), delays,
+    return (machine.state.tolist(), env.controller.observer.state.tolist(), env.loop.state.tolist(), gait, plant.state.tolist(), env.state.tolist(), delays,
             dataclasses.astuple(plant.slider.state), plant.slider.power, plant.slider.speed, plant.energy,
             plant.hip_meter.last_power, plant.knee_meter.last_power, plant.slider.meter.last_power,
             list(env.loop.hop_lifts), list(env.loop.events), list(machine.events),

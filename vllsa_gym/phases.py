@@ -139,8 +139,8 @@ class PhaseDetectorParams:
     """Touchdown: the conditions for this long in a row [s]."""
     td_force_weights: float = 2.0
     """Touchdown (``"current"``): the ground's force on the foot F̂_z at least this many times the robot's
-    weight M_1·g [-] (2: 75 N; in free flight the estimate stays within ±4 N on both mounts with the gait on,
-    a contact's first tick exceeds 400 N, docs/model.md)."""
+    weight M_1·g [-] (2: 75 N; in free flight the estimate stays within ±5.4 N on both mounts with the gait on,
+    over the first 2 ms of a contact above 490 N, docs/model.md)."""
     arm_speed: float = 0.0
     """Touchdown detector arms once ḣ exceeds this in EXTEND_BACK [m/s]."""
     stance_tol: float = 0.03

@@ -7,7 +7,8 @@
      LegHopEnv._tick  ->  LegLoop.control (the ready rule, the phase's target offset, the forward gait's
                           offset and phase events: ForwardGait.offset, on_phase)
                       ->  HopController.tick (VirtualModelController.foot_state_single,
-                          HopPhaseMachine._update_single, vllsa_knee_torque, torques_single)
+                          vllsa_knee_torque, FootLoadObserver.update, HopPhaseMachine._update_single,
+                          torques_single)
                       ->  command DelayLine  ->  LegPlant.tick (JointMotor, SliderDrive.step,
                           torque_unchecked, mj_step, EnergyMeter)  ->  sensor noise, feedback
                           DelayLine  ->  LegLoop.finish_tick (events, decision flag, hop lift),
