@@ -12,7 +12,8 @@ import pytest
 import vllsa_gym  # noqa: F401  (registers the envs)
 from vllsa_gym.baselines.modes import BASELINES
 from vllsa_gym.hop_controller import STIFFNESS_SETTINGS, HopController, extension_deflection, retraction_bound
-from vllsa_gym.leg_dynamics import MOUNTS, FootLoadObserver, inertia_from_model, leg_inertia
+from vllsa_gym.envs.leg_inertia import inertia_from_model
+from vllsa_gym.leg_dynamics import MOUNTS, FootLoadObserver, leg_inertia
 from vllsa_gym.params import RobotParams
 from vllsa_gym.phases import HopPhaseMachine, Phase, PhaseDetectorParams
 from vllsa_gym.slider import switching_run

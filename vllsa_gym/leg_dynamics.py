@@ -33,15 +33,14 @@ Jacobian in (x, z) less the share the hip's recoil takes), so F̂ = Λ⁻¹·τ_
 on the foot; its z component is the touchdown detector's load (:class:`FootLoadObserver`).
 
 The lumped parameters (:class:`LegInertia`) are those of the MuJoCo model the simulator runs:
-:func:`inertia_from_model` derives them from the MJCF, :data:`LEG_INERTIA` holds the result for the robot
-(whose runtime does not load MuJoCo), and a test checks that the two agree.
+:func:`vllsa_gym.envs.leg_inertia.inertia_from_model` derives them from the MJCF, :data:`LEG_INERTIA` holds
+the result for the robot (whose runtime does not load MuJoCo), and a test checks that the two agree.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import astuple, dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -113,8 +112,8 @@ LEG_INERTIA = {
                        a4=0.017484243930635843, b1=0.30663999999999997, b2=0.05875, w_xx=0.23752898631071873,
                        w_xz=0.000499957909019169, w_zz=0.23713074269791629),
 }
-"""The leg's :class:`LegInertia` per mount, as :func:`inertia_from_model` derives it from the MJCF scenes
-(``envs/assets``; rerun it after changing a mass, an inertia or an armature there)."""
+"""The leg's :class:`LegInertia` per mount, as :func:`vllsa_gym.envs.leg_inertia.inertia_from_model` derives
+it from the MJCF scenes (``envs/assets``; rerun it after changing a mass, an inertia or an armature there)."""
 
 
 def leg_inertia(mount: str) -> LegInertia:
@@ -125,60 +124,6 @@ def leg_inertia(mount: str) -> LegInertia:
     """
     check_mount(mount)
     return LEG_INERTIA[mount]
-
-
-@lru_cache(maxsize=None)
-def inertia_from_model(mount: str) -> LegInertia:
-    """The :class:`LegInertia` of the leg on ``mount`` (one of :data:`MOUNTS`), from its MuJoCo model.
-
-    a1..a4 from MuJoCo's joint-space inertia of the leg's two joints (bodies, joint armature and the knee
-    rotor's tendon) at θ_K = 0 and 90°; b1, b2 from the thigh's and shank's masses and centres of mass;
-    W = J_b·M_b⁻¹·J_bᵀ from the mount's joints (M_b their inertia with the leg locked at the home pose,
-    J_b how they move the hip site in its own x-z plane).
-
-    Raises:
-        ValueError: for another ``mount`` (the message lists the valid ones), or a link whose centre of
-            mass is off its axis (the lumped model has them on it).
-    """
-    import mujoco  # here, not at import: the robot's runtime imports this module without MuJoCo
-
-    from vllsa_gym.envs.models import ModelIndices, load_model
-
-    check_mount(mount)
-    model = load_model(mount)
-    idx = ModelIndices.from_model(model)
-    data = mujoco.MjData(model)
-    legs = [idx.hip_qvel, idx.knee_qvel]
-    base = [k for k in range(model.nv) if k not in legs]
-
-    def full_inertia(theta_H: float | None = None, theta_K: float | None = None) -> np.ndarray:
-        mujoco.mj_resetDataKeyframe(model, data, idx.home_key)
-        if theta_H is not None:
-            data.qpos[idx.hip_qpos], data.qpos[idx.knee_qpos] = theta_H, theta_K
-        mujoco.mj_forward(model, data)
-        matrix = np.zeros((model.nv, model.nv))
-        mujoco.mj_fullM(model, data, matrix)
-        return matrix
-
-    straight, bent = (full_inertia(0.0, k)[np.ix_(legs, legs)] for k in (0.0, math.pi / 2))
-    thigh, shank = (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in ("thigh", "shank"))
-    for body in (thigh, shank):
-        if abs(model.body_ipos[body][0]) > 1e-9:
-            raise ValueError(f"body {model.body(body).name!r}: centre of mass {model.body_ipos[body]} is off "
-                             "the link's axis; valid: on the axis (x = 0)")
-    m_T, m_S = float(model.body_mass[thigh]), float(model.body_mass[shank])
-    L_T = -float(model.body_pos[shank][2])
-    b1 = m_T * -float(model.body_ipos[thigh][2]) + m_S * L_T
-    b2 = m_S * -float(model.body_ipos[shank][2])
-    home = full_inertia()
-    jac = np.zeros((3, model.nv))
-    mujoco.mj_jacSite(model, data, jac, None, idx.hip_site)
-    frame = data.site_xmat[idx.hip_site].reshape(3, 3)
-    moves = (frame.T @ jac)[[0, 2]][:, base]  # the hip's (x, z) velocity per mount joint rate
-    mobility = moves @ np.linalg.solve(home[np.ix_(base, base)], moves.T)
-    return LegInertia(a1=float(bent[0, 0]), a2=float(straight[1, 1]), a3=float(straight[0, 0] - bent[0, 0]) / 2.0,
-                      a4=float(-bent[0, 1]), b1=b1, b2=b2, w_xx=float(mobility[0, 0]),
-                      w_xz=float(0.5 * (mobility[0, 1] + mobility[1, 0])), w_zz=float(mobility[1, 1]))
 
 
 class FootLoadObserver:
