@@ -58,7 +58,7 @@ def internal_state(env):
     plant, machine = env.plant, env.controller.machine
     delays = [d.state[:DelayLine.state_size(d.ticks, d.width)].tolist() for d in (env.command_delay, env.feedback_delay)]
     gait = None if env.loop.gait is None else env.loop.gait.state.tolist()
-    return (machine.state.tolist(), env.loop.state.tolist(), gait, plant.state.tolist(), env.state.tolist(), delays,
+    return (machine.state.tolist(), env.controller.observer.state.tolist(), env.loop.state.tolist(), gait, plant.state.tolist(), env.state.tolist(), delays,
             dataclasses.astuple(plant.slider.state), plant.slider.power, plant.slider.speed, plant.energy,
             plant.hip_meter.last_power, plant.knee_meter.last_power, plant.slider.meter.last_power,
             list(env.loop.hop_lifts), list(env.loop.events), list(machine.events),
@@ -108,7 +108,8 @@ def test_kernel_draws_the_noise_the_python_tick_draws():
 
 @pytest.mark.slow
 def test_kernel_equals_the_python_tick_over_whole_hops():
-    log = assert_same(BOOM, steps=150, **RETRACT, action_mode="binary", decimation=7, gait=None)
+    # seed 1: an episode with two landings before its end (the boom's episodes end in the third hop's flight)
+    log = assert_same(BOOM, steps=150, seed=1, **RETRACT, action_mode="binary", decimation=7, gait=None)
     lifts = max((entry[-1]["hop_lifts"] for entry in log), key=len)  # of the episode with the most hops
     assert len(lifts) >= 2 and min(lifts) > 0.05  # landings, with their lifts, went through the kernel
     log = assert_same(INPLACE, steps=100, action_mode="levels", decimation=33)
