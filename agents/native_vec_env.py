@@ -64,8 +64,8 @@ class NativeVecEnv(VecEnv):
                 self.venv.reset(seed=seeds)
             batch_obs, info = self.venv.reset(seed=seeds, options=options)
             obs[rows] = batch_obs[rows]
-            for i in rows:
-                self.reset_infos[i] = _row(info, i)
+            for i, row in zip(rows, _rows(info, self.num_envs, rows)):
+                self.reset_infos[i] = row
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -77,15 +77,16 @@ class NativeVecEnv(VecEnv):
         obs, rewards, terminated, truncated, info = self.venv.step(self.actions)
         dones = terminated | truncated
         infos = _rows(info, self.num_envs)
-        for i in range(self.num_envs):
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        for row, cut in zip(infos, (truncated & ~terminated).tolist()):
+            row["TimeLimit.truncated"] = cut
         if dones.any():
-            for i in np.flatnonzero(dones):
+            ended = np.flatnonzero(dones)
+            for i in ended:
                 infos[i]["terminal_observation"] = obs[i].copy()
             reset_obs, reset_info = self.venv.reset(options={"reset_mask": dones})
             obs = np.where(dones[:, None], reset_obs, obs)
-            for i in np.flatnonzero(dones):
-                self.reset_infos[i] = _row(reset_info, i)
+            for i, row in zip(ended, _rows(reset_info, self.num_envs, ended)):
+                self.reset_infos[i] = row
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -120,17 +121,16 @@ class NativeVecEnv(VecEnv):
         return [None for _ in range(self.num_envs)]  # the vector env has no render mode
 
 
-def _row(info: dict, i: int) -> dict:
-    """Sub-environment i's info from the vector env's dict of arrays: the keys whose mask ``_key`` holds
-    in row i (those its single env returned), without the masks."""
-    return _rows(info, i + 1, (i,))[0]
-
-
 def _rows(info: dict, n: int, rows=None) -> list[dict]:
-    """:func:`_row` of each of ``rows`` (default: all ``n``), the keys and masks looked up once per step."""
-    columns = [(key, value, info.get(f"_{key}")) for key, value in info.items() if not key.startswith("_")]
-    return [{key: value[i] for key, value, mask in columns if mask is None or mask[i]}
-            for i in (range(n) if rows is None else rows)]
+    """Each of sub-environments ``rows`` (indices, default all ``n``) its info from the vector env's dict of
+    arrays: the keys whose mask ``_key`` holds in its row (those its single env returned), without the
+    masks, the values as Python objects (``tolist``: float, bool, str, the lists), as the single env gives
+    them; each column is converted once per call, not per row."""
+    pick = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
+    columns = [(key, value[pick].tolist(), info[f"_{key}"][pick].tolist() if f"_{key}" in info else None)
+               for key, value in info.items() if not key.startswith("_")]
+    count = n if rows is None else len(pick)
+    return [{key: values[j] for key, values, mask in columns if mask is None or mask[j]} for j in range(count)]
 
 
 __all__ = ["NativeVecEnv", "has_native_vector_env"]

@@ -95,7 +95,11 @@ from vllsa_gym.phases import Phase
 
 _PHASE_NAMES = np.array([p.name for p in Phase], dtype=object)
 
-_SENSOR_COLUMNS = ST["MEASURED"] + np.arange(7)  # θ_H, θ_K, θ̇_H, θ̇_K, x, hip and knee currents (measured)
+_MEASURED = ST["MEASURED"] + np.arange(7)  # θ_H, θ_K, θ̇_H, θ̇_K, x, hip and knee currents (measured)
+_OBS_COLUMNS = np.array([*_MEASURED[:5], ST["LOOP_SLIDER_TARGET"], *_MEASURED[5:]])
+# the st slots of the observation's first N_MEASURED entries, in its order (the commanded slider 6th)
+_CONTROLLER_CODES = np.flatnonzero([name.startswith("CONTROLLER") for name in STATUS_NAMES])
+# the kernel's status codes for a tick left to the Python controller, which raises
 _STEP, _RESET = MODES.index("STEP"), MODES.index("RESET")
 
 SETTABLE_ATTRIBUTES = ("max_ticks", "weights", "fall_hip_height", "reset_noise_scale", "params")
@@ -294,18 +298,22 @@ class LegHopVectorEnv(VectorEnv):
         self._modes[:] = np.where(resetting, _RESET, _STEP)
         out[:, OUT["LIFT"]:OUT["COLLISION"] + 1] = 0.0  # a step's reward terms start at 0
         out[:, OUT["N_EVENTS"]] = 0.0  # rows that do not run log nothing
-        draws = [(r, int(self._n_ticks[r])) for r in np.flatnonzero(self._n_ticks >= 0)]
-        noise, before = self._draw_noise(draws)
+        ran = self._n_ticks >= 0
+        noise, before = self._draw_noise(ran)
         run_batch(self._models, self._datas, self.cfg, self.st, out, noise, self._n_ticks, self._modes, self._nthread)
         done = out[:, OUT["DONE"]].astype(int)
-        status = STATUS_NAMES[out[:, OUT["STATUS"]].astype(int)]
-        for r, n in draws:
-            if status[r].startswith("CONTROLLER"):
+        codes = out[:, OUT["STATUS"]].astype(int)
+        status = STATUS_NAMES[codes]
+        attention = np.isin(codes, _CONTROLLER_CODES)
+        if before is not None:
+            attention |= done < self._n_ticks
+        for r in np.flatnonzero(ran & attention):  # in row order, as a loop over every row meets them
+            if codes[r] in _CONTROLLER_CODES:
                 raise ValueError(f"the controller of sub-environment {r} met a non-finite value "
                                  f"({status[r].lower()}); its episode cannot go on, reset it")
-            if before is not None and done[r] < n:  # the generator back to the ticks that ran
-                self.rows[r].np_random.bit_generator.state = before[r]
-                noise_draws(self.rows[r], done[r])
+            # the generator back to the ticks that ran
+            self.rows[r].np_random.bit_generator.state = before[r]
+            noise_draws(self.rows[r], done[r])
         for r in np.flatnonzero(out[:, OUT["N_EVENTS"]] > 0):
             rows = out[r, OUT["EVENTS"]:OUT["EVENTS"] + EVENT_WIDTH * int(out[r, OUT["N_EVENTS"]])]
             for tick, phase, lift in rows.reshape(-1, EVENT_WIDTH).tolist():
@@ -316,14 +324,16 @@ class LegHopVectorEnv(VectorEnv):
         self._energy_mark[resetting] = self._energy_total()[resetting]
         return status
 
-    def _draw_noise(self, draws: list[tuple[int, int]]):
-        """Each row's sensor noise for its ticks of the call, from its own generator (None without noise)."""
+    def _draw_noise(self, ran: np.ndarray):
+        """Each ``ran`` row's (bool (N,)) sensor noise for its ticks of the call, from its own generator, and
+        the generators' states before the draws (None, None without noise)."""
         if self.reference._native.noise_scales is None:
             return None, None
         if self._noise is None:
             self._noise = np.zeros((self.num_envs, self._ticks, len(self.reference._native.noise_scales)))
         before = {}
-        for r, n in draws:
+        for r in np.flatnonzero(ran):
+            n = int(self._n_ticks[r])
             before[r] = self.rows[r].np_random.bit_generator.state
             self._noise[r, :n] = noise_draws(self.rows[r], n)
         return self._noise, before
@@ -335,7 +345,7 @@ class LegHopVectorEnv(VectorEnv):
 
     def _obs(self) -> np.ndarray:
         st = self.st
-        return batch_observation(st[:, _SENSOR_COLUMNS].T, st[:, ST["LOOP_SLIDER_TARGET"]], st[:, ST["PM_PHASE"]],
+        return batch_observation(st[:, _OBS_COLUMNS], st[:, ST["PM_PHASE"]],
                                  (st[:, ST["PM_TICK"]] - st[:, ST["PM_START"]]) * CONTROL_DT)
 
     def _info(self) -> dict:
@@ -364,19 +374,19 @@ class BoomHopVectorEnv(LegHopVectorEnv):
     single_env_class = BoomHopEnv
 
 
-def batch_observation(sensors, slider_target, phase, time_in_phase) -> np.ndarray:
+def batch_observation(measured, phase, time_in_phase) -> np.ndarray:
     """The single env's observation for a batch, (N, OBS_SIZE) float32 in :mod:`vllsa_gym.observation`'s
-    layout: ``sensors`` the 7 measured arrays (θ_H, θ_K [rad], θ̇_H, θ̇_K [rad/s], slider x [m], hip and
-    knee current [A]), slider targets [m], phases (ints) and times in phase [s], each (N,); clipped to
-    ±OBS_BOUND and NaN → 0 before the cast, as :func:`~vllsa_gym.observation.build_observation`."""
-    n = len(slider_target)
+    layout: ``measured`` (N, N_MEASURED) its first entries in order (θ_H, θ_K [rad], θ̇_H, θ̇_K [rad/s],
+    slider x, slider target [m], hip and knee current [A]), phases (ints) and times in phase [s], each (N,);
+    clipped to ±OBS_BOUND and NaN → 0 before the cast, as :func:`~vllsa_gym.observation.build_observation`."""
+    n = len(phase)
     values = np.zeros((n, OBS_SIZE))
-    for col, value in zip(range(N_MEASURED), (*sensors[:5], slider_target, *sensors[5:7])):
-        values[:, col] = value
+    values[:, :N_MEASURED] = measured
     values[np.arange(n), PHASE_OFFSET + np.asarray(phase, dtype=int)] = 1.0
     values[:, TIME_IN_PHASE_INDEX] = time_in_phase
-    values = np.clip(values, -OBS_BOUND, OBS_BOUND)
-    return np.where(np.isnan(values), 0.0, values).astype(np.float32)
+    np.clip(values, -OBS_BOUND, OBS_BOUND, out=values)
+    values[np.isnan(values)] = 0.0
+    return values.astype(np.float32)
 
 
 def batch_info(ref: LegHopEnv, ticks, phase, events, hop_lifts, hip_height, foot_height, contact, slider_x,
@@ -423,12 +433,18 @@ def vector_info(info: dict, rows: np.ndarray, terms: dict | None = None, stepped
 
 
 def add_masked(vector: dict, columns: dict, rows: np.ndarray) -> None:
-    """Add each (N,) array of ``columns`` to ``vector`` in the ``rows`` only, with its mask ``_key``."""
+    """Add each (N,) array of ``columns`` to ``vector`` in the ``rows`` only, with its mask ``_key``.
+
+    The arrays are the caller's to give away: where every row has them they go in as they are, not copied."""
     if not rows.any():
         return
+    every = rows.all()
     for key, column in columns.items():
-        value = np.full(len(rows), None, dtype=object) if column.dtype == object else np.zeros_like(column)
-        value[rows] = column[rows]
+        if every:
+            value = column
+        else:
+            value = np.full(len(rows), None, dtype=object) if column.dtype == object else np.zeros_like(column)
+            value[rows] = column[rows]
         vector[key], vector[f"_{key}"] = value, rows.copy()
 
 
