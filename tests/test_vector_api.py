@@ -267,6 +267,8 @@ def test_sb3_native_vec_env_set_attr_reaches_the_kernel_and_infos_have_the_singl
         for a, b in zip(info_n, info_d):
             assert a.keys() == b.keys() - {"episode"}, (t, a.keys() ^ b.keys())  # make_vec_env's Monitor adds it
             assert all(np.array_equal(a[key], b[key]) for key in a if key not in ("events", "hop_lifts"))
+            # the single env's Python types (float, bool, str, list), not numpy scalars of the vector arrays
+            assert {key: type(a[key]) for key in a} == {key: type(b[key]) for key in a}, t
         truncated += info_d[1]["TimeLimit.truncated"]
         assert not done_d[0]  # the others run on to max_time
     assert truncated >= 2  # row 1 cut at 120 ticks, each episode
