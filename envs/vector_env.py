@@ -93,13 +93,15 @@ from vllsa_gym.envs.sim2real import Sim2RealOptions
 from vllsa_gym.observation import N_MEASURED, OBS_BOUND, OBS_SIZE, PHASE_OFFSET, TIME_IN_PHASE_INDEX
 from vllsa_gym.phases import Phase
 
+_PHASES = tuple(Phase)  # by value
 _PHASE_NAMES = np.array([p.name for p in Phase], dtype=object)
 
 _MEASURED = ST["MEASURED"] + np.arange(7)  # θ_H, θ_K, θ̇_H, θ̇_K, x, hip and knee currents (measured)
 _OBS_COLUMNS = np.array([*_MEASURED[:5], ST["LOOP_SLIDER_TARGET"], *_MEASURED[5:]])
 # the st slots of the observation's first N_MEASURED entries, in its order (the commanded slider 6th)
-_CONTROLLER_CODES = np.flatnonzero([name.startswith("CONTROLLER") for name in STATUS_NAMES])
-# the kernel's status codes for a tick left to the Python controller, which raises
+_CONTROLLER_STATUS = np.array([name.startswith("CONTROLLER") for name in STATUS_NAMES])
+# by kernel status code: a tick left to the Python controller, which raises
+_TERMINATED, _TRUNCATED = (list(STATUS_NAMES).index(name) for name in ("TERMINATED", "TRUNCATED"))
 _STEP, _RESET = MODES.index("STEP"), MODES.index("RESET")
 
 SETTABLE_ATTRIBUTES = ("max_ticks", "weights", "fall_hip_height", "reset_noise_scale", "params")
@@ -198,8 +200,8 @@ class LegHopVectorEnv(VectorEnv):
         for r in np.flatnonzero(resetting):
             self._prepare(r, None, None)
         status = self._run(resetting, stepping)
-        terminated = stepping & (status == "TERMINATED")
-        truncated = stepping & (status == "TRUNCATED")
+        terminated = stepping & (status == _TERMINATED)
+        truncated = stepping & (status == _TRUNCATED)
         out, n = self.out, self.num_envs
         terms = {name: np.where(stepping, out[:, OUT[name.upper()]], 0.0) for name in self._term_names
                  if name != "energy"}
@@ -292,7 +294,7 @@ class LegHopVectorEnv(VectorEnv):
 
     def _run(self, resetting: np.ndarray, stepping: np.ndarray) -> np.ndarray:
         """One kernel call: a reset's settling and jump for the ``resetting`` rows, a step for the
-        ``stepping`` ones; returns each row's status name."""
+        ``stepping`` ones; returns each row's status code (:data:`STATUS_NAMES`)."""
         ref, out = self.reference, self.out
         self._n_ticks[:] = np.where(resetting, ref.settle_ticks, np.where(stepping, ref.decimation, -1))
         self._modes[:] = np.where(resetting, _RESET, _STEP)
@@ -303,26 +305,26 @@ class LegHopVectorEnv(VectorEnv):
         run_batch(self._models, self._datas, self.cfg, self.st, out, noise, self._n_ticks, self._modes, self._nthread)
         done = out[:, OUT["DONE"]].astype(int)
         codes = out[:, OUT["STATUS"]].astype(int)
-        status = STATUS_NAMES[codes]
-        attention = np.isin(codes, _CONTROLLER_CODES)
+        attention = _CONTROLLER_STATUS[codes]
         if before is not None:
             attention |= done < self._n_ticks
         for r in np.flatnonzero(ran & attention):  # in row order, as a loop over every row meets them
-            if codes[r] in _CONTROLLER_CODES:
+            if _CONTROLLER_STATUS[codes[r]]:
                 raise ValueError(f"the controller of sub-environment {r} met a non-finite value "
-                                 f"({status[r].lower()}); its episode cannot go on, reset it")
+                                 f"({STATUS_NAMES[codes[r]].lower()}); its episode cannot go on, reset it")
             # the generator back to the ticks that ran
             self.rows[r].np_random.bit_generator.state = before[r]
             noise_draws(self.rows[r], done[r])
         for r in np.flatnonzero(out[:, OUT["N_EVENTS"]] > 0):
             rows = out[r, OUT["EVENTS"]:OUT["EVENTS"] + EVENT_WIDTH * int(out[r, OUT["N_EVENTS"]])]
             for tick, phase, lift in rows.reshape(-1, EVENT_WIDTH).tolist():
-                phase = Phase(int(phase))
+                phase = _PHASES[int(phase)]
                 self._events[r].append((int(tick), phase.name))
                 if phase == Phase.LANDING:
                     self._hop_lifts[r].append(lift)
-        self._energy_mark[resetting] = self._energy_total()[resetting]
-        return status
+        if resetting.any():
+            self._energy_mark[resetting] = self._energy_total()[resetting]
+        return codes
 
     def _draw_noise(self, ran: np.ndarray):
         """Each ``ran`` row's (bool (N,)) sensor noise for its ticks of the call, from its own generator, and
