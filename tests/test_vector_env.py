@@ -6,7 +6,9 @@ Python (the reference), and every number must be equal, not close."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -211,3 +213,13 @@ def test_bad_actions_name_the_valid_ones(engine):
         venv.step(np.array([0, 2]))
     with pytest.raises(ValueError, match="shape"):
         venv.step(np.array([0, 1, 1]))
+
+
+def test_a_row_whose_controller_meets_a_non_finite_value_is_named():
+    venv = gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=3, **FAST)
+    venv.reset(seed=0)
+    venv.step(np.ones(3, dtype=int))
+    row = venv.unwrapped.rows[1]
+    row.measured = dataclasses.replace(row.measured, theta_H=math.nan)  # its state lives in the kernel's arrays
+    with pytest.raises(ValueError, match="controller of sub-environment 1 met a non-finite value"):
+        venv.step(np.ones(3, dtype=int))
