@@ -125,12 +125,27 @@ def _rows(info: dict, n: int, rows=None) -> list[dict]:
     """Each of sub-environments ``rows`` (indices, default all ``n``) its info from the vector env's dict of
     arrays: the keys whose mask ``_key`` holds in its row (those its single env returned), without the
     masks, the values as Python objects (``tolist``: float, bool, str, the lists), as the single env gives
-    them; each column is converted once per call, not per row."""
+    them.  Each column is converted once per call; the keys every row has go into the dicts in one
+    ``dict(zip(...))`` a row, the others key by key."""
     pick = slice(None) if rows is None else np.asarray(rows, dtype=np.intp)
-    columns = [(key, value[pick].tolist(), info[f"_{key}"][pick].tolist() if f"_{key}" in info else None)
-               for key, value in info.items() if not key.startswith("_")]
     count = n if rows is None else len(pick)
-    return [{key: values[j] for key, values, mask in columns if mask is None or mask[j]} for j in range(count)]
+    keys, columns, partial = [], [], []
+    for key, value in info.items():
+        if key.startswith("_"):
+            continue
+        mask = info.get(f"_{key}")
+        mask = None if mask is None else mask[pick].tolist()
+        if mask is None or all(mask):
+            keys.append(key)
+            columns.append(value[pick].tolist())
+        elif any(mask):
+            partial.append((key, value[pick].tolist(), mask))
+    dicts = [dict(zip(keys, values)) for values in zip(*columns)] if columns else [{} for _ in range(count)]
+    for key, values, mask in partial:
+        for row, value, has in zip(dicts, values, mask):
+            if has:
+                row[key] = value
+    return dicts
 
 
 __all__ = ["NativeVecEnv", "has_native_vector_env"]
