@@ -1,6 +1,6 @@
 """Environment speed: control ticks per second of the envs against MuJoCo alone, measured in one run.
 
-Usage: ``python benchmarks/env_speed.py [--env vllsa_gym/InPlaceHop-v0] [--n 256] [--seconds 3]``
+Usage: ``python benchmarks/env_speed.py [--env vllsa_gym/InPlaceHop-v0] [--n 256] [--seconds 3] [--repeats 1]``
 
 Rows (ticks are 1 ms control ticks, ``substeps`` MuJoCo steps each):
 
@@ -21,7 +21,9 @@ Rows (ticks are 1 ms control ticks, ``substeps`` MuJoCo steps each):
 * Gymnasium's ``AsyncVectorEnv`` of the single env with 2 worker processes;
 * the controller alone (VMC + phase machine), from ``benchmarks/controller_tick.py``.
 
-Prints a Markdown table of ticks/s and the ratios; the goals are single env /
+With ``--repeats R`` each row is timed R times, round-robin over the rows, and the best
+kept (a shared machine's spells of load weigh on every row alike). Prints a Markdown
+table of ticks/s and the ratios; the goals are single env /
 bare mj_step ≥ 0.8 and vector env / rollout ≥ 1.0 at N = 256 (and vector env /
 single env ≥ 2.5).
 """
@@ -196,27 +198,43 @@ def vector_env(env_id: str, n: int, seconds: float, steps_per_call: int = 5, **k
     return rate
 
 
+def best_of(timings: dict, repeats: int) -> dict[str, float]:
+    """The best of ``repeats`` rates of each row (``timings``: name -> a function giving ticks/s), the rows
+    timed round-robin, so that a spell of load on a shared machine weighs on every row alike."""
+    rows: dict[str, float] = {}
+    for _ in range(repeats):
+        for name, rate in timings.items():
+            rows[name] = max(rows.get(name, 0.0), rate())
+    return rows
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="vllsa_gym/InPlaceHop-v0", help="env id (default InPlaceHop-v0)")
     parser.add_argument("--n", type=int, default=256, help="sub-environments of the vector env (default 256)")
     parser.add_argument("--seconds", type=float, default=3.0, help="timing per row [s] (default 3)")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="timings per row, taken round-robin over the rows, the best kept (default 1)")
     args = parser.parse_args(argv)
+    if args.n < 1 or args.repeats < 1 or not args.seconds > 0:
+        parser.exit(2, "env_speed.py: --n and --repeats must be integers >= 1 and --seconds > 0\n")
     probe = gym.make(args.env).unwrapped
     model, substeps = probe.plant.model, probe.plant.substeps
-    rows = {}
-    rows["bare mj_step, 1 MjData"] = bare_mj_step(model, substeps, args.seconds)
-    rows["single env (gymnasium.make)"] = single_env(args.env, args.seconds)
-    rows["single env, Python tick (native_tick=False)"] = single_env(args.env, args.seconds, native_tick=False)
-    rows[f"mujoco.rollout, N={args.n}, {os.cpu_count()} threads"] = rollout(model, args.n, substeps, args.seconds)
-    rows[f"vector env (make_vec), N={args.n}"] = vector_env(args.env, args.n, args.seconds)
-    rows[f"AsyncVectorEnv, {_ASYNC_WORKERS} workers"] = vector_env(
-        args.env, _ASYNC_WORKERS, args.seconds, steps_per_call=50, vectorization_mode="async")
     recorded = record_trajectories(args.env, _RECORDED_TICKS)
     own_bare = "mujoco.rollout replaying the env's physics, N=1, 1 thread"
     own_limit = f"mujoco.rollout replaying the env's physics, N={args.n}, {os.cpu_count()} threads"
-    rows[own_bare] = replay(model, recorded, 1, 1, substeps, args.seconds)
-    rows[own_limit] = replay(model, recorded, args.n, os.cpu_count() or 1, substeps, args.seconds)
+    timings = {
+        "bare mj_step, 1 MjData": lambda: bare_mj_step(model, substeps, args.seconds),
+        "single env (gymnasium.make)": lambda: single_env(args.env, args.seconds),
+        "single env, Python tick (native_tick=False)": lambda: single_env(args.env, args.seconds, native_tick=False),
+        f"mujoco.rollout, N={args.n}, {os.cpu_count()} threads": lambda: rollout(model, args.n, substeps, args.seconds),
+        f"vector env (make_vec), N={args.n}": lambda: vector_env(args.env, args.n, args.seconds),
+        f"AsyncVectorEnv, {_ASYNC_WORKERS} workers": lambda: vector_env(
+            args.env, _ASYNC_WORKERS, args.seconds, steps_per_call=50, vectorization_mode="async"),
+        own_bare: lambda: replay(model, recorded, 1, 1, substeps, args.seconds),
+        own_limit: lambda: replay(model, recorded, args.n, os.cpu_count() or 1, substeps, args.seconds),
+    }
+    rows = best_of(timings, args.repeats)
     single, bare = rows["single env (gymnasium.make)"], rows["bare mj_step, 1 MjData"]
     limit = rows[f"mujoco.rollout, N={args.n}, {os.cpu_count()} threads"]
     vector = rows[f"vector env (make_vec), N={args.n}"]
