@@ -425,7 +425,8 @@ def vector_info(info: dict, rows: np.ndarray, terms: dict | None = None, stepped
     """Gymnasium's vector info (as ``SyncVectorEnv``'s ``_add_info`` builds it from the single envs' infos):
     the :func:`batch_info` arrays ``info`` in the ``rows`` (bool (N,)) whose env returned them, a step's
     reward ``terms`` as ``reward_<term>`` and the ``errors`` (texts, "" for none) as ``sim_error`` in the
-    ``stepped`` rows; each key with its mask ``_key``, the other rows 0, False or None, keys no row has left out."""
+    ``stepped`` rows; each key with its mask ``_key``, the other rows 0, False or None, keys no row has left out.
+    The arrays given are used, not copied, where every row has the key (:func:`add_masked`)."""
     vector: dict = {}
     add_masked(vector, info, rows)
     if terms is not None:
