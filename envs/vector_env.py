@@ -93,9 +93,15 @@ from vllsa_gym.envs.sim2real import Sim2RealOptions
 from vllsa_gym.observation import N_MEASURED, OBS_BOUND, OBS_SIZE, PHASE_OFFSET, TIME_IN_PHASE_INDEX
 from vllsa_gym.phases import Phase
 
+_PHASES = tuple(Phase)  # by value
 _PHASE_NAMES = np.array([p.name for p in Phase], dtype=object)
 
-_SENSOR_COLUMNS = ST["MEASURED"] + np.arange(7)  # θ_H, θ_K, θ̇_H, θ̇_K, x, hip and knee currents (measured)
+_MEASURED = ST["MEASURED"] + np.arange(7)  # θ_H, θ_K, θ̇_H, θ̇_K, x, hip and knee currents (measured)
+_OBS_COLUMNS = np.array([*_MEASURED[:5], ST["LOOP_SLIDER_TARGET"], *_MEASURED[5:]])
+# the st slots of the observation's first N_MEASURED entries, in its order (the commanded slider 6th)
+_CONTROLLER_STATUS = np.array([name.startswith("CONTROLLER") for name in STATUS_NAMES])
+# by kernel status code: a tick left to the Python controller, which raises
+_TERMINATED, _TRUNCATED = (list(STATUS_NAMES).index(name) for name in ("TERMINATED", "TRUNCATED"))
 _STEP, _RESET = MODES.index("STEP"), MODES.index("RESET")
 
 SETTABLE_ATTRIBUTES = ("max_ticks", "weights", "fall_hip_height", "reset_noise_scale", "params")
@@ -194,8 +200,8 @@ class LegHopVectorEnv(VectorEnv):
         for r in np.flatnonzero(resetting):
             self._prepare(r, None, None)
         status = self._run(resetting, stepping)
-        terminated = stepping & (status == "TERMINATED")
-        truncated = stepping & (status == "TRUNCATED")
+        terminated = stepping & (status == _TERMINATED)
+        truncated = stepping & (status == _TRUNCATED)
         out, n = self.out, self.num_envs
         terms = {name: np.where(stepping, out[:, OUT[name.upper()]], 0.0) for name in self._term_names
                  if name != "energy"}
@@ -288,42 +294,48 @@ class LegHopVectorEnv(VectorEnv):
 
     def _run(self, resetting: np.ndarray, stepping: np.ndarray) -> np.ndarray:
         """One kernel call: a reset's settling and jump for the ``resetting`` rows, a step for the
-        ``stepping`` ones; returns each row's status name."""
+        ``stepping`` ones; returns each row's status code (:data:`STATUS_NAMES`)."""
         ref, out = self.reference, self.out
         self._n_ticks[:] = np.where(resetting, ref.settle_ticks, np.where(stepping, ref.decimation, -1))
         self._modes[:] = np.where(resetting, _RESET, _STEP)
         out[:, OUT["LIFT"]:OUT["COLLISION"] + 1] = 0.0  # a step's reward terms start at 0
         out[:, OUT["N_EVENTS"]] = 0.0  # rows that do not run log nothing
-        draws = [(r, int(self._n_ticks[r])) for r in np.flatnonzero(self._n_ticks >= 0)]
-        noise, before = self._draw_noise(draws)
+        ran = self._n_ticks >= 0
+        noise, before = self._draw_noise(ran)
         run_batch(self._models, self._datas, self.cfg, self.st, out, noise, self._n_ticks, self._modes, self._nthread)
         done = out[:, OUT["DONE"]].astype(int)
-        status = STATUS_NAMES[out[:, OUT["STATUS"]].astype(int)]
-        for r, n in draws:
-            if status[r].startswith("CONTROLLER"):
+        codes = out[:, OUT["STATUS"]].astype(int)
+        attention = _CONTROLLER_STATUS[codes]
+        if before is not None:
+            attention |= done < self._n_ticks
+        for r in np.flatnonzero(ran & attention):  # in row order, as a loop over every row meets them
+            if _CONTROLLER_STATUS[codes[r]]:
                 raise ValueError(f"the controller of sub-environment {r} met a non-finite value "
-                                 f"({status[r].lower()}); its episode cannot go on, reset it")
-            if before is not None and done[r] < n:  # the generator back to the ticks that ran
-                self.rows[r].np_random.bit_generator.state = before[r]
-                noise_draws(self.rows[r], done[r])
+                                 f"({STATUS_NAMES[codes[r]].lower()}); its episode cannot go on, reset it")
+            # the generator back to the ticks that ran
+            self.rows[r].np_random.bit_generator.state = before[r]
+            noise_draws(self.rows[r], done[r])
         for r in np.flatnonzero(out[:, OUT["N_EVENTS"]] > 0):
             rows = out[r, OUT["EVENTS"]:OUT["EVENTS"] + EVENT_WIDTH * int(out[r, OUT["N_EVENTS"]])]
             for tick, phase, lift in rows.reshape(-1, EVENT_WIDTH).tolist():
-                phase = Phase(int(phase))
+                phase = _PHASES[int(phase)]
                 self._events[r].append((int(tick), phase.name))
                 if phase == Phase.LANDING:
                     self._hop_lifts[r].append(lift)
-        self._energy_mark[resetting] = self._energy_total()[resetting]
-        return status
+        if resetting.any():
+            self._energy_mark[resetting] = self._energy_total()[resetting]
+        return codes
 
-    def _draw_noise(self, draws: list[tuple[int, int]]):
-        """Each row's sensor noise for its ticks of the call, from its own generator (None without noise)."""
+    def _draw_noise(self, ran: np.ndarray):
+        """Each ``ran`` row's (bool (N,)) sensor noise for its ticks of the call, from its own generator, and
+        the generators' states before the draws (None, None without noise)."""
         if self.reference._native.noise_scales is None:
             return None, None
         if self._noise is None:
             self._noise = np.zeros((self.num_envs, self._ticks, len(self.reference._native.noise_scales)))
         before = {}
-        for r, n in draws:
+        for r in np.flatnonzero(ran):
+            n = int(self._n_ticks[r])
             before[r] = self.rows[r].np_random.bit_generator.state
             self._noise[r, :n] = noise_draws(self.rows[r], n)
         return self._noise, before
@@ -335,7 +347,7 @@ class LegHopVectorEnv(VectorEnv):
 
     def _obs(self) -> np.ndarray:
         st = self.st
-        return batch_observation(st[:, _SENSOR_COLUMNS].T, st[:, ST["LOOP_SLIDER_TARGET"]], st[:, ST["PM_PHASE"]],
+        return batch_observation(st[:, _OBS_COLUMNS], st[:, ST["PM_PHASE"]],
                                  (st[:, ST["PM_TICK"]] - st[:, ST["PM_START"]]) * CONTROL_DT)
 
     def _info(self) -> dict:
@@ -364,19 +376,19 @@ class BoomHopVectorEnv(LegHopVectorEnv):
     single_env_class = BoomHopEnv
 
 
-def batch_observation(sensors, slider_target, phase, time_in_phase) -> np.ndarray:
+def batch_observation(measured, phase, time_in_phase) -> np.ndarray:
     """The single env's observation for a batch, (N, OBS_SIZE) float32 in :mod:`vllsa_gym.observation`'s
-    layout: ``sensors`` the 7 measured arrays (θ_H, θ_K [rad], θ̇_H, θ̇_K [rad/s], slider x [m], hip and
-    knee current [A]), slider targets [m], phases (ints) and times in phase [s], each (N,); clipped to
-    ±OBS_BOUND and NaN → 0 before the cast, as :func:`~vllsa_gym.observation.build_observation`."""
-    n = len(slider_target)
+    layout: ``measured`` (N, N_MEASURED) its first entries in order (θ_H, θ_K [rad], θ̇_H, θ̇_K [rad/s],
+    slider x, slider target [m], hip and knee current [A]), phases (ints) and times in phase [s], each (N,);
+    clipped to ±OBS_BOUND and NaN → 0 before the cast, as :func:`~vllsa_gym.observation.build_observation`."""
+    n = len(phase)
     values = np.zeros((n, OBS_SIZE))
-    for col, value in zip(range(N_MEASURED), (*sensors[:5], slider_target, *sensors[5:7])):
-        values[:, col] = value
+    values[:, :N_MEASURED] = measured
     values[np.arange(n), PHASE_OFFSET + np.asarray(phase, dtype=int)] = 1.0
     values[:, TIME_IN_PHASE_INDEX] = time_in_phase
-    values = np.clip(values, -OBS_BOUND, OBS_BOUND)
-    return np.where(np.isnan(values), 0.0, values).astype(np.float32)
+    np.clip(values, -OBS_BOUND, OBS_BOUND, out=values)
+    values[np.isnan(values)] = 0.0
+    return values.astype(np.float32)
 
 
 def batch_info(ref: LegHopEnv, ticks, phase, events, hop_lifts, hip_height, foot_height, contact, slider_x,
@@ -413,7 +425,8 @@ def vector_info(info: dict, rows: np.ndarray, terms: dict | None = None, stepped
     """Gymnasium's vector info (as ``SyncVectorEnv``'s ``_add_info`` builds it from the single envs' infos):
     the :func:`batch_info` arrays ``info`` in the ``rows`` (bool (N,)) whose env returned them, a step's
     reward ``terms`` as ``reward_<term>`` and the ``errors`` (texts, "" for none) as ``sim_error`` in the
-    ``stepped`` rows; each key with its mask ``_key``, the other rows 0, False or None, keys no row has left out."""
+    ``stepped`` rows; each key with its mask ``_key``, the other rows 0, False or None, keys no row has left out.
+    The arrays given are used, not copied, where every row has the key (:func:`add_masked`)."""
     vector: dict = {}
     add_masked(vector, info, rows)
     if terms is not None:
@@ -423,12 +436,18 @@ def vector_info(info: dict, rows: np.ndarray, terms: dict | None = None, stepped
 
 
 def add_masked(vector: dict, columns: dict, rows: np.ndarray) -> None:
-    """Add each (N,) array of ``columns`` to ``vector`` in the ``rows`` only, with its mask ``_key``."""
+    """Add each (N,) array of ``columns`` to ``vector`` in the ``rows`` only, with its mask ``_key``.
+
+    The arrays are the caller's to give away: where every row has them they go in as they are, not copied."""
     if not rows.any():
         return
+    every = rows.all()
     for key, column in columns.items():
-        value = np.full(len(rows), None, dtype=object) if column.dtype == object else np.zeros_like(column)
-        value[rows] = column[rows]
+        if every:
+            value = column
+        else:
+            value = np.full(len(rows), None, dtype=object) if column.dtype == object else np.zeros_like(column)
+            value[rows] = column[rows]
         vector[key], vector[f"_{key}"] = value, rows.copy()
 
 
