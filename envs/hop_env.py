@@ -45,8 +45,9 @@ In-place: ``lift`` = ``lift_weight`` × the foot's highest point above the floor
 in each hop [m], paid when the hop lands; ``energy`` = −``energy_weight`` ×
 electrical energy of hip, knee and stiffness motors in the step [J].
 Boom: ``progress`` = ``progress_weight`` × arc run of the hip in the step [m];
-``clearance`` = ``clearance_bonus`` once the hip passes the obstacle without
-touching it; ``collision`` = −``collision_penalty`` on touching it; ``energy``
+``clearance`` = ``clearance_bonus`` once the whole leg (hip housing, knee, foot)
+is past the obstacle's far face without having touched it (``info["obstacle_cleared"]``;
+the hip alone is not enough, the retracted foot trails it); ``collision`` = −``collision_penalty`` on touching it; ``energy``
 as in-place.
 
 ## Keyword arguments
@@ -502,7 +503,7 @@ class BoomHopEnv(LegHopEnv):
         if self.plant.touches_obstacle() and not st[_COLLIDED]:
             st[_COLLIDED] = 1.0
             terms["collision"] -= self.weights["collision"]
-        if not st[_CLEARED] and not st[_COLLIDED] and arc - self.arc_start > OBSTACLE_ARC + OBSTACLE_DEPTH:
+        if not st[_CLEARED] and not st[_COLLIDED] and self.plant.beyond_obstacle():
             st[_CLEARED] = 1.0
             terms["clearance"] += self.weights["clearance"]
 

@@ -104,6 +104,10 @@ class ModelIndices:
     foot_site: int
     """The foot point of the kinematics (centre of the foot sphere)."""
     foot_geom: int
+    hip_collision_geom: int
+    """The hip housing's collision box, centred on the hip axis along the leg's x."""
+    thigh_collision_geom: int
+    """The thigh's collision capsule, hip to knee."""
     hip_body: int
     """The leg's root body (hip housing); its subtree is the leg, M1 = 3.82 kg."""
     floor_geom: int
@@ -152,6 +156,8 @@ class ModelIndices:
             knee_site=lookup(site, "knee"),
             foot_site=lookup(site, "foot"),
             foot_geom=lookup(geom, "foot"),
+            hip_collision_geom=lookup(geom, "hip_collision"),
+            thigh_collision_geom=lookup(geom, "thigh_collision"),
             hip_body=lookup(body, "hip"),
             floor_geom=lookup(geom, "floor"),
             obstacle_geom=lookup(geom, "obstacle", required=False),

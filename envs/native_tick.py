@@ -35,7 +35,7 @@ import numpy as np
 
 from vllsa_gym import forward_gait, leg_dynamics, leg_loop, phases
 from vllsa_gym.envs import plant as leg_plant
-from vllsa_gym.envs.models import BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH
+from vllsa_gym.envs.models import BOOM_RADIUS
 from vllsa_gym.envs.native_library import SOURCE, kernel_available, load_kernel  # noqa: F401  (SOURCE: re-exported)
 from vllsa_gym.envs.sim2real import DelayLine
 from vllsa_gym.envs.trace import TRACE_FIELDS
@@ -74,7 +74,8 @@ _CFG = (  # constants of an episode: (name, size)
     ("GT_FOOT_RADIUS", 1), ("GT_REACH", 1), ("GT_NEAR", 1), ("GT_CENTRE", 1), ("GT_OBSTACLE_HOP", 1),
     # the env
     ("TOLERANCE", 1), ("CMD_LATENCY", 1), ("FB_LATENCY", 1), ("MAX_TICKS", 1), ("W_LIFT", 1),
-    ("BOOM", 1), ("BOOM_RADIUS", 1), ("YAW_QPOS", 1), ("OBSTACLE_GEOM", 1), ("ARC_START", 1), ("CLEAR_ARC", 1),
+    ("BOOM", 1), ("BOOM_RADIUS", 1), ("YAW_QPOS", 1), ("OBSTACLE_GEOM", 1), ("ARC_START", 1), ("CLEAR_SITES", 3),
+    ("CLEAR_MARGINS", 3),
     ("FALL_HEIGHT", 1), ("W_PROGRESS", 1), ("W_COLLISION", 1), ("W_CLEARANCE", 1),
 )
 _SLIDER = ("SL_X", "SL_V", "SL_FORCE_LIMIT", "SL_DIRECTION", "SL_POWER", "SL_SPEED", "SL_ENERGY",
@@ -304,7 +305,8 @@ class NativeTicker:
         put("YAW_QPOS", idx.yaw_qpos if boom else 0)
         put("OBSTACLE_GEOM", idx.obstacle_geom if idx.obstacle_geom is not None else -2)
         put("ARC_START", env.arc_start)
-        put("CLEAR_ARC", OBSTACLE_ARC + OBSTACLE_DEPTH)
+        put("CLEAR_SITES", [site for site, _ in plant.clearance_points])
+        put("CLEAR_MARGINS", [r for _, r in plant.clearance_points])
         put("FALL_HEIGHT", env.fall_hip_height if boom else 0.0)
         put("W_PROGRESS", env.weights["progress"])
         put("W_COLLISION", env.weights["collision"])

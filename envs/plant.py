@@ -108,6 +108,13 @@ class LegPlant:
         self.slider = SliderDrive(self.params.spring, self.params.slider, self.params.slider.x_HS)
         self.hip_meter, self.knee_meter = EnergyMeter(), EnergyMeter()
         self.foot_radius = float(self.model.geom_size[self.idx.foot_geom, 0])
+        i, size = self.idx, self.model.geom_size
+        self.clearance_points = ((i.hip_site, float(size[i.hip_collision_geom, 0])),
+                                 (i.knee_site, float(size[i.thigh_collision_geom, 0])),
+                                 (i.foot_site, self.foot_radius))
+        """(site, half-thickness [m]) of the leg's hip, knee and foot: the hip box's half-depth, the thigh
+        capsule's radius, the foot sphere's radius; the leg's collision shapes lie within these of the
+        hip-knee-foot chain along the direction of travel (:meth:`beyond_obstacle`)."""
         spring = self.params.spring
         self.theta0, self.ratio, self.q_max = self.params.leg.flexion(spring.theta0), spring.i, spring.q_max
         """The nominal spring's knee geometry of the deflection: θ0 as a flexion [rad] (the knee reading), i [-],
@@ -232,6 +239,24 @@ class LegPlant:
             return False
         d = self.data
         return any(d.contact[k].geom1 == obstacle or d.contact[k].geom2 == obstacle for k in range(d.ncon))
+
+    def beyond_obstacle(self) -> bool:
+        """Whether the whole leg is past the obstacle's far face (boom only; False without an obstacle).
+
+        In the obstacle box's frame (centre c, x axis e_x along the arc, half-depth a) each of the hip, knee
+        and foot, less its half-thickness r (:attr:`clearance_points`), must lie beyond the far face:
+        (p − c)·e_x − r > a.  The hip alone is not enough: in flight the foot trails it by ~0.1 m.
+        """
+        g = self.idx.obstacle_geom
+        if g is None:
+            return False
+        d = self.data
+        c, e, a = d.geom_xpos[g], d.geom_xmat[g], float(self.model.geom_size[g, 0])
+        for site, r in self.clearance_points:
+            p = d.site_xpos[site]
+            if (p[0] - c[0]) * e[0] + (p[1] - c[1]) * e[3] + (p[2] - c[2]) * e[6] - r <= a:
+                return False
+        return True
 
     @property
     def energy(self) -> tuple[float, float, float]:

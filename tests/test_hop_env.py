@@ -408,3 +408,55 @@ def test_a_constant_set_mid_episode_acts_at_once_on_the_c_engine_as_on_python(na
         assert runs[0][-1][3] and len(runs[0]) < 20  # truncated at 150 ticks, long before max_time
     else:
         assert max(r for _, r, _, _ in runs[0]) > 0.2  # the lift weighted 3x, no energy cost
+
+
+def _obstacle_x(plant, site):
+    """A site's coordinate along the arc in the obstacle's frame [m] (boom.xml: turned by 0.75 rad about the post)."""
+    x, y, _ = plant.data.site_xpos[site]
+    return math.cos(0.75) * x + math.sin(0.75) * y
+
+
+def test_the_obstacle_is_cleared_only_when_the_whole_leg_is_past_its_far_face():
+    # A policy once earned the clearance with its hip just past the far face (arc 1.601 m) while its trailing
+    # foot then hit the obstacle: the foot, the knee and the hip box must all be beyond it.
+    plant = gym.make("vllsa_gym/BoomHop-v0").unwrapped.plant
+    m, d, i = plant.model, plant.data, plant.idx
+    far_face = 0.10  # the box's near face at x = 0 of its frame, 0.10 m deep
+    mujoco.mj_resetDataKeyframe(m, d, i.home_key)
+    d.qpos[i.hip_qpos] -= 0.3  # swing the leg back: the foot trails the hip
+    first, hip_only_checked = None, False
+    for arc in np.arange(1.55, 2.0, 0.002):
+        d.qpos[i.yaw_qpos] = arc / 2.0
+        mujoco.mj_kinematics(m, d)
+        hip, knee, foot = (_obstacle_x(plant, s) for s in (i.hip_site, i.knee_site, i.foot_site))
+        assert foot < hip  # the posture trails
+        if hip > far_face and not hip_only_checked:
+            assert not plant.beyond_obstacle()  # the hip alone is past: not cleared
+            hip_only_checked = True
+        if plant.beyond_obstacle() and first is None:
+            first = (hip, knee, foot)
+    assert first is not None
+    hip, knee, foot = first
+    assert foot - plant.foot_radius > far_face and foot - plant.foot_radius < far_face + 0.01  # the foot is the last
+    assert hip - 0.06 > far_face + 0.05 and knee - 0.03 > far_face
+
+
+def test_no_obstacle_is_never_cleared():
+    plant = gym.make("vllsa_gym/InPlaceHop-v0").unwrapped.plant
+    assert not plant.beyond_obstacle()
+
+
+@pytest.mark.parametrize("native_tick", [False, True])
+@pytest.mark.parametrize("arc, cleared", [(1.65, False), (1.72, True)])
+def test_the_env_reports_the_obstacle_cleared_once_the_leg_is_past_it(native_tick, arc, cleared):
+    # The leg crouched just beyond the far face (1.6 m of arc): at 1.65 m the hip and the foot are past it but
+    # the hip's housing still spans the face from above; at 1.72 m all of the leg is beyond. The hip's arc
+    # alone (the rule before) called both cleared. One tick: the leg does not move on.
+    env = gym.make("vllsa_gym/BoomHop-v0", action_mode="binary", native_tick=native_tick, decimation=1).unwrapped
+    env.reset(seed=0)
+    d = env.plant.data
+    d.qpos[env.plant.idx.yaw_qpos] = arc / 2.0  # the hip at that arc, crouched for the jump
+    mujoco.mj_forward(env.plant.model, d)
+    *_, info = env.step(1)
+    assert not info["collided"]
+    assert info["obstacle_cleared"] is cleared

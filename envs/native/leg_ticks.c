@@ -380,6 +380,19 @@ static int touches(const mjData *d, int geom) {
   return 0;
 }
 
+/* LegPlant.beyond_obstacle: the hip, knee and foot, each less its half-thickness, past the obstacle's far face
+   in the obstacle box's frame. */
+static int beyond_obstacle(const mjModel *m, const mjData *d, const double *cfg) {
+  int g = (int)cfg[CFG_OBSTACLE_GEOM];
+  const double *c = d->geom_xpos + 3 * g, *e = d->geom_xmat + 9 * g;
+  double a = m->geom_size[3 * g];
+  for (int k = 0; k < 3; k++) {
+    const double *p = d->site_xpos + 3 * (int)cfg[CFG_CLEAR_SITES + k];
+    if ((p[0] - c[0]) * e[0] + (p[1] - c[1]) * e[3] + (p[2] - c[2]) * e[6] - cfg[CFG_CLEAR_MARGINS + k] <= a) return 0;
+  }
+  return 1;
+}
+
 static double arc(const double *cfg, const mjData *d) {
   return cfg[CFG_BOOM_RADIUS] * d->qpos[(int)cfg[CFG_YAW_QPOS]];
 }
@@ -630,7 +643,7 @@ static int run_ticks(const mjModel *m, mjData *d, const double *cfg, double *st,
         st[ST_COLLIDED] = 1.0;
         out[OUT_COLLISION] -= cfg[CFG_W_COLLISION];
       }
-      if (st[ST_CLEARED] == 0.0 && st[ST_COLLIDED] == 0.0 && a - cfg[CFG_ARC_START] > cfg[CFG_CLEAR_ARC]) {
+      if (st[ST_CLEARED] == 0.0 && st[ST_COLLIDED] == 0.0 && beyond_obstacle(m, d, cfg)) {
         st[ST_CLEARED] = 1.0;
         out[OUT_CLEARANCE] += cfg[CFG_W_CLEARANCE];
       }
