@@ -23,10 +23,6 @@ export MUJOCO_GL=${MUJOCO_GL:-egl} RAY_USAGE_STATS_ENABLED=0
 
 vllsa() { "$PYTHON" -m vllsa_gym.cli "$@"; }
 
-for old in ppo-inplace-binary-e1 ppo-inplace-binary-e20 ppo-inplace-vmc-w0.006 ppo-boom-binary; do
-    rm -rf "${ZOO:?}/$old"
-done
-
 start=$(date +%s)
 for env in ${ENVS:-inplace boom}; do
     case $env in
