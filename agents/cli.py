@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from vllsa_gym.extras import missing_extra_message
+
 
 def add_parsers(subparsers) -> None:
     """Register ``train``, ``eval`` and ``export`` on the ``vllsa`` parser."""
@@ -78,7 +80,9 @@ def add_parsers(subparsers) -> None:
 
 
 def _fail(command: str, err: Exception) -> SystemExit:
-    return SystemExit(f"vllsa {command}: {err}")
+    """The one-line exit of ``vllsa COMMAND`` for ``err``; a missing optional dependency names its extra."""
+    hint = missing_extra_message(err) if isinstance(err, ModuleNotFoundError) else None
+    return SystemExit(f"vllsa {command}: {hint or err}")
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
