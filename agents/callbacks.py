@@ -56,9 +56,19 @@ def run_eval_episode(model, obs_stats, env, seed: int) -> dict:
         steps += 1
         done = terminated or truncated
     lifts = info.get("hop_lifts", [])
-    return {"return": total, "lift": float(lifts[-1]) if lifts else 0.0, "steps": steps,
-            "energy": float(info["energy_hip"] + info["energy_knee"] + info["energy_slider"]),
-            "cleared": info.get("obstacle_cleared")}
+    episode = {"return": total, "lift": float(lifts[-1]) if lifts else 0.0, "steps": steps,
+               "energy": episode_energy(info), "cleared": info.get("obstacle_cleared")}
+    if "cot" in info:
+        episode["cot"] = float(info["cot"])
+    return episode
+
+
+def episode_energy(info: dict) -> float:
+    """The episode's energy [J] from the last step's ``info``: the leg's three motors (``energy_hip`` +
+    ``energy_knee`` + ``energy_slider``), or the monopod's thermal losses (``thermal_energy``)."""
+    if "thermal_energy" in info:
+        return float(info["thermal_energy"])
+    return float(info["energy_hip"] + info["energy_knee"] + info["energy_slider"])
 
 
 def summarize_episodes(episodes: list[dict]) -> dict:
@@ -67,6 +77,8 @@ def summarize_episodes(episodes: list[dict]) -> dict:
     for key in ("return", "lift", "energy", "steps"):
         out[f"{key}_mean"] = float(np.mean([e[key] for e in episodes]))
     out["return_sd"] = float(np.std([e["return"] for e in episodes]))
+    if episodes and "cot" in episodes[0]:
+        out["cot_mean"] = float(np.mean([e["cot"] for e in episodes]))
     if episodes and episodes[0]["cleared"] is not None:
         out["cleared"] = float(np.mean([bool(e["cleared"]) for e in episodes]))
     return out
@@ -108,7 +120,7 @@ class EvalLogCallback(BaseCallback):
         with self.log_path.open("a") as sink:
             sink.write(json.dumps(result) + "\n")
         if getattr(self.model, "_logger", None) is not None:  # no logger when nothing was left to learn
-            for key in ("return_mean", "lift_mean", "energy_mean", "cleared"):
+            for key in ("return_mean", "lift_mean", "energy_mean", "cot_mean", "cleared"):
                 if key in result:
                     self.logger.record(f"eval/{key}", result[key])
         self.last_result = result

@@ -14,7 +14,8 @@ def add_parsers(subparsers) -> None:
                                           "layout); writes RUNS/RUN/ (checkpoints, eval_log.jsonl, tb/, model, card).")
     p.add_argument("--env", required=True, metavar="ID", help="env id, e.g. vllsa_gym/InPlaceHop-v0")
     p.add_argument("--algo", required=True, metavar="ALGO", help="ppo, dqn (discrete modes) or sac (box modes)")
-    p.add_argument("--action-mode", metavar="M", help="binary, levels, continuous, stiffness+vmc "
+    p.add_argument("--action-mode", metavar="M", help="binary, levels, continuous, stiffness+vmc, "
+                                                      "stiffness (the monopod) "
                                                       "(default: binary for ppo/dqn, continuous for sac)")
     p.add_argument("--timesteps", type=int, metavar="N", help="total timesteps (default: the file's n_timesteps)")
     p.add_argument("--n-envs", type=int, metavar="K",
@@ -117,7 +118,8 @@ def _print_card(run: Path) -> None:
     ev = card["evaluation"]
     print(f"{card['name']}: {card['timesteps']} timesteps in {card['wall_time_s']:.0f} s "
           f"({card['samples_per_s']:.0f} samples/s, {card['n_envs']} envs); eval return {ev['return_mean']:.4f} "
-          f"± {ev['return_sd']:.4f}, lift {ev['lift_mean']:.3f} m, energy {ev['energy_mean']:.1f} J")
+          f"± {ev['return_sd']:.4f}, lift {ev['lift_mean']:.3f} m, energy {ev['energy_mean']:.1f} J"
+          + (f", CoT {ev['cot_mean']:.3f}" if "cot_mean" in ev else ""))
     if "robot_path" in card:
         print(robot_path_line(card["robot_path"]))
     print(f"wrote {run}")

@@ -8,9 +8,12 @@ as ``lin_<value>``; every other key goes to the algorithm's constructor, as in
 
 | algo | action modes |
 | --- | --- |
-| ``ppo`` | binary, levels, continuous, stiffness+vmc |
+| ``ppo`` | binary, levels, continuous, stiffness+vmc, stiffness |
 | ``dqn`` | binary, levels |
-| ``sac`` | continuous, stiffness+vmc |
+| ``sac`` | continuous, stiffness+vmc, stiffness |
+
+``stiffness`` is the monopod's (``vllsa_gym/MonopodHop-v0``): the policy sets k_l, the Raibert
+controller hops; it is a Box mode (with the env's ``stiffness_levels`` it is Discrete, for PPO).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from pathlib import Path
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 """Folder of the ``<algo>.yml`` files."""
 DISCRETE_MODES = ("binary", "levels")
-BOX_MODES = ("continuous", "stiffness+vmc")
+BOX_MODES = ("continuous", "stiffness+vmc", "stiffness")
 ALGO_MODES = {"ppo": DISCRETE_MODES + BOX_MODES, "dqn": DISCRETE_MODES, "sac": BOX_MODES}
 """Action modes each algorithm can learn."""
 DEFAULT_MODE = {"ppo": "binary", "dqn": "binary", "sac": "continuous"}

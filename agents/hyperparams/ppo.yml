@@ -35,3 +35,25 @@ vllsa_gym/BoomHop-v0:
   clip_range: 0.2
   ent_coef: 0.01
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"
+
+# The monopod's stiffness action (Box(1, 13) k_l [m·g/l_o]).  A Gaussian policy's mean starts near 0,
+# i.e. k_l clipped to 1, where the Raibert controller falls at once; gSDE with squash_output puts
+# the action through tanh and the box (mean 0 -> k_l = 7) and explores smoothly in the state: the
+# controller falls under white stiffness noise of ±1 m·g/l_o per 20 ms step (docs/monopod.md).
+# Env kwargs used in docs/monopod.md ("RL against the optimum"): target_speed, alive_reward=5.
+vllsa_gym/MonopodHop-v0:
+  n_envs: 1
+  n_timesteps: !!float 6e4
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  n_steps: 1024
+  batch_size: 64
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  use_sde: True
+  sde_sample_freq: 50
+  policy_kwargs: "dict(log_std_init=-3, ortho_init=False, squash_output=True, net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh)"
