@@ -34,6 +34,10 @@ from vllsa_gym.baselines.trajopt_grid import (
 
 SAMPLES = 6
 """Points whose start task is committed with the summary."""
+DATA_DIR = Path("docs/data")
+SUMMARY = "monopod_grid.jsonl"
+SAMPLES_FILE = "monopod_grid_samples.jsonl"
+META = "monopod_grid_meta.json"
 
 
 def export_grid(run_path, config: TrajoptConfig, summary_path, samples_path, samples: int = SAMPLES,
@@ -94,6 +98,27 @@ def load_summary(summary_path, config: TrajoptConfig) -> ResultStore:
     return ResultStore(summary_path, config)
 
 
+def grid_config(meta: dict) -> TrajoptConfig:
+    """The TrajoptConfig (N, foot clearance) of the committed grid's ``meta``."""
+    return TrajoptConfig(N=meta["N"], foot_clearance=meta["foot_clearance"])
+
+
+def grid_spec(meta: dict):
+    """The :class:`~vllsa_gym.baselines.trajopt_grid.GridSpec` of ``meta``'s ``k_grid`` and ``v_grid``."""
+    from vllsa_gym.baselines import trajopt_grid as G
+
+    return G.GridSpec.from_ranges(tuple(meta["k_grid"][:2]), meta["k_grid"][2], tuple(meta["v_grid"][:2]),
+                                  meta["v_grid"][2])
+
+
+def committed_families(data_dir=DATA_DIR):
+    """𝒜 and 𝒞 (:class:`~vllsa_gym.baselines.trajopt_grid.Families`) of the committed grid in ``data_dir``."""
+    from vllsa_gym.baselines import trajopt_grid as G
+
+    meta = json.loads((Path(data_dir) / META).read_text())
+    return G.families_from_store(grid_spec(meta), load_summary(Path(data_dir) / SUMMARY, grid_config(meta)))
+
+
 def sample_tasks(samples_path, compiled: str = "never") -> list:
     """[(Task, committed CoT)] of the committed samples, to re-solve with :func:`run_task`.
 
@@ -124,9 +149,7 @@ def write_report(summary_path, meta: dict, doc_path, img_dir, notes) -> str:
     """
     from vllsa_gym.baselines import trajopt_grid as G
 
-    config = TrajoptConfig(N=meta["N"], foot_clearance=meta["foot_clearance"])
-    spec = G.GridSpec.from_ranges(tuple(meta["k_grid"][:2]), meta["k_grid"][2], tuple(meta["v_grid"][:2]),
-                                  meta["v_grid"][2])
+    config, spec = grid_config(meta), grid_spec(meta)
     store = load_summary(summary_path, config)
     solved = {p: r for p, r in store.solved_points().items() if p in set(spec.points)}
     families = G.families_from_store(spec, store)
@@ -142,10 +165,6 @@ def write_report(summary_path, meta: dict, doc_path, img_dir, notes) -> str:
     return text
 
 
-DATA_DIR = Path("docs/data")
-SUMMARY = "monopod_grid.jsonl"
-SAMPLES_FILE = "monopod_grid_samples.jsonl"
-META = "monopod_grid_meta.json"
 REPORT = Path("docs/reproduction_monopod.md")
 IMG_DIR = Path("docs/img/monopod")
 

@@ -78,7 +78,9 @@ Per step of duration Δt, with T = √(l_o/g), V = √(g·l_o):
 
 Every term is proportional to Δt (E_th is), so the return does not depend on
 ``decimation``.  ``info["cot"]`` is the episode's cost of transport so far,
-E_th,total/(m·g·Δx) (NaN before the robot has moved forward).
+E_th,total/(m·g·Δx) (NaN before the robot has moved forward); ``info["thermal_<phase>_<motor>"]``
+(phase ``stance``/``flight`` by the stance flag the controller acted on, motor ``hip``/``leg``) split
+E_th,total [J] into its four parts.
 
 ## Keyword arguments
 
@@ -217,6 +219,7 @@ class MonopodPhysics:
         mujoco.mj_forward(self.model, self.data)
         self.u = np.zeros(dyn.NU)
         self.thermal_energy = 0.0
+        self.tick_thermal = np.zeros(dyn.NU)
         self.sim_error = ""
 
     def clip_input(self, u) -> np.ndarray:
@@ -251,6 +254,7 @@ class MonopodPhysics:
             d.qpos[:], d.qvel[:] = saved
             mujoco.mj_forward(self.model, d)
         self.thermal_energy += float(self._K @ self.u**2) * self.control_dt
+        self.tick_thermal = self._K * self.u**2 * self.control_dt  # [hip, leg] of this tick [J]
 
     # ---- named quantities ------------------------------------------------------------------
     @property
@@ -431,6 +435,7 @@ class MonopodHopEnv(MujocoAttributes, gym.Env):
         self.controller.reset(self.target_speed * self.p.velocity_unit, k_si, in_stance)
         self.tick_count = 0
         self.touchdowns = 0
+        self.phase_thermal = np.zeros((2, dyn.NU))  # [stance, flight] × [hip, leg] thermal losses [J]
         self._fell = ""
         self._com_start = self.physics.com_x()
         return self._get_obs(), self._get_info()
@@ -453,7 +458,8 @@ class MonopodHopEnv(MujocoAttributes, gym.Env):
             physics.tick(u, k_si)
             self.tick_count += 1
             ticks += 1
-            was_stance = self.contact.in_stance
+            was_stance = self.contact.in_stance  # the flag the controller acted on
+            self.phase_thermal[0 if was_stance else 1] += physics.tick_thermal
             m = physics.measurement()
             if self.contact.update(m.l, m.dl, k_si, float(physics.u[1])) and not was_stance:
                 self.touchdowns += 1
@@ -554,6 +560,8 @@ class MonopodHopEnv(MujocoAttributes, gym.Env):
             "contact": foot,
             "touchdowns": self.touchdowns,
             "thermal_energy": physics.thermal_energy,
+            **{f"thermal_{phase}_{motor}": float(self.phase_thermal[i, j])
+               for i, phase in enumerate(("stance", "flight")) for j, motor in enumerate(("hip", "leg"))},
             "cot": physics.thermal_energy / (p.m * p.g * distance) if distance > 0 else float("nan"),
             "fall": self._fell,
         }

@@ -116,6 +116,28 @@ def test_cot_term_is_the_thermal_loss():
     assert info["reward_cot"] == pytest.approx(-2.0 * loss / (p.m * p.g * p.l0), rel=1e-12)
 
 
+def test_thermal_loss_split_by_phase_and_motor():
+    """info["thermal_<phase>_<motor>"] add up to the total; each motor's part is its own K_ii·u_i²·dt."""
+    env = make(action_mode="full")
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.5, -0.5, 0.0], np.float32))
+    p = env.unwrapped.p
+    K = np.diag(p.speed_torque_gradient())
+    dt = env.unwrapped.dt
+    assert info["stance"] is False and info["thermal_stance_hip"] == info["thermal_stance_leg"] == 0.0
+    assert info["thermal_flight_hip"] == pytest.approx(K[0] * (2.0 * 0.5 * p.torque_unit) ** 2 * dt, rel=1e-12)
+    assert info["thermal_flight_leg"] == pytest.approx(K[1] * (2.0 * 0.5 * p.force_unit) ** 2 * dt, rel=1e-12)
+    env = make(target_speed=0.5, max_time=1.5)
+    env.reset(seed=0)
+    while True:
+        _, _, term, trunc, info = env.step(np.array([7.0], np.float32))
+        if term or trunc:
+            break
+    parts = [info[f"thermal_{phase}_{motor}"] for phase in ("stance", "flight") for motor in ("hip", "leg")]
+    assert all(x > 0 for x in parts)
+    assert sum(parts) == pytest.approx(info["thermal_energy"], rel=1e-9)
+
+
 def test_time_limit_truncates():
     env = make(max_time=0.2)
     env.reset(seed=0)
