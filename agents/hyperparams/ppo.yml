@@ -40,10 +40,13 @@ vllsa_gym/BoomHop-v0:
 # i.e. k_l clipped to 1, where the Raibert controller falls at once; gSDE with squash_output puts
 # the action through tanh and the box (mean 0 -> k_l = 7) and explores smoothly in the state: the
 # controller falls under white stiffness noise of ±1 m·g/l_o per 20 ms step (docs/monopod.md).
-# Env kwargs used in docs/monopod.md ("RL against the optimum"): target_speed, alive_reward=5.
+# Env kwargs of the agents in docs/monopod.md ("RL against the optimum"): target_speed, alive_reward=5
+# (the controller's CoT of 3-6 costs more per unit time than alive_reward=1 pays: falling would pay),
+# w_speed=50 (per unit time the return is alive − CoT·v − w_speed·(v − v*)², best at
+# v − v* = −CoT/(2·w_speed): with w_speed = 1 the agents hopped 20-50 % slower than v*).
 vllsa_gym/MonopodHop-v0:
   n_envs: 1
-  n_timesteps: !!float 6e4
+  n_timesteps: !!float 3e4
   policy: 'MlpPolicy'
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_steps: 1024
