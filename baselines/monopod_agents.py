@@ -4,7 +4,8 @@ At each speed v* [√(g·l_o)] of the committed optimal grid the report compares
 the cost of transport CoT = E_th/(m·g·Δx) [-] (E_th the thermal losses ∫uᵀKu dt
 [J], Δx the distance [m]) of
 
-* the PPO agents ``ppo-monopod-v<v*>-s<seed>`` of the zoo, which set the leg
+* the PPO agents ``ppo-monopod-v<v*>-s<seed>`` of ``agents/zoo/monopod/`` (SB3 files only: their
+  gSDE, tanh-squashed policies have no vllsa-mlp export, and the monopod has no robot path), which set the leg
   stiffness k_l [m·g/l_o] every 20 ms step of ``vllsa_gym/MonopodHop-v0`` (the
   Raibert controller hops), run deterministically with the env kwargs of their
   card;
@@ -43,6 +44,9 @@ EPISODE_TIME = 10.0
 """Episode length [s] (the env's default max_time: 15-26 strides at k_l = 4-13)."""
 TRACE_TIME = 4.0
 """Length of the commanded-stiffness trace in the figure [s] (6-10 strides)."""
+ZOO_SUBDIR = "monopod"
+"""The report's agents' folder under the zoo (:data:`~vllsa_gym.agents.runs.ZOO_DIR`); the bench's zoo
+(one level, exported leg agents) does not look into it."""
 ZOO_PREFIX = "ppo-monopod-v"
 """Zoo agents of the report: ``ppo-monopod-v<v*>-s<seed>``."""
 DOC = Path("docs/monopod.md")
@@ -150,9 +154,9 @@ def zoo_runs(speed: float, zoo_dir=None) -> list[Path]:
     """The zoo's agents for ``speed`` (``ppo-monopod-v<speed>-s<seed>``), by seed."""
     from vllsa_gym.agents.runs import ZOO_DIR
 
-    folder = Path(zoo_dir) if zoo_dir is not None else ZOO_DIR
+    folder = Path(zoo_dir) if zoo_dir is not None else ZOO_DIR / ZOO_SUBDIR
     pattern = re.compile(rf"^{re.escape(ZOO_PREFIX)}{re.escape(f'{speed:g}')}-s(\d+)$")
-    found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := pattern.match(p.name)) and p.is_dir()]
+    found = [(int(m.group(1)), p) for p in folder.glob("*") if (m := pattern.match(p.name)) and p.is_dir()]
     return [p for _, p in sorted(found)]
 
 
@@ -317,7 +321,7 @@ def main(argv=None) -> int:
                         help="grid speeds with zoo agents ppo-monopod-vV-sS (default: %(default)s)")
     parser.add_argument("--episodes", type=int, default=EPISODES, metavar="N",
                         help="episodes per policy (default: %(default)s)")
-    parser.add_argument("--zoo", metavar="DIR", help="folder of the agents (default: agents/zoo)")
+    parser.add_argument("--zoo", metavar="DIR", help=f"folder of the agents (default: agents/zoo/{ZOO_SUBDIR})")
     parser.add_argument("--doc", default=str(DOC), metavar="MD", help="document with the generated block "
                                                                       "(default: %(default)s)")
     parser.add_argument("--img-dir", default=str(IMG_DIR), metavar="DIR", help="PNG folder (default: %(default)s)")
@@ -340,8 +344,9 @@ def main(argv=None) -> int:
             raise SystemExit(f"{prog}: {err}") from None
         runs = zoo_runs(v, args.zoo)
         if not runs:
-            raise SystemExit(f"{prog}: no agent {ZOO_PREFIX}{v:g}-s<seed> in {args.zoo or 'agents/zoo'}; valid: "
-                             f"speeds with trained agents (vllsa train ... --name {ZOO_PREFIX}{v:g} --seeds 0 1 2)")
+            raise SystemExit(f"{prog}: no agent {ZOO_PREFIX}{v:g}-s<seed> in {args.zoo or f'agents/zoo/{ZOO_SUBDIR}'}; valid: "
+                             f"speeds with trained agents (vllsa train ... --runs-dir agents/zoo/{ZOO_SUBDIR} "
+                             f"--name {ZOO_PREFIX}{v:g} --seeds 0 1 2)")
         plans.append((v, runs))
     results, images = [], []
     for v, runs in plans:

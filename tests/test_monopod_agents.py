@@ -56,9 +56,23 @@ def test_committed_agents_hop_with_a_finite_cot_inside_the_action_bounds(speed):
     assert np.all((e.k_l >= K_L_MIN) & (e.k_l <= K_L_MAX))
 
 
+def test_committed_agents_have_cards_and_small_files():
+    """The report's agents ship their card and SB3 files (no checkpoints, no TensorBoard logs), each small."""
+    import json
+
+    runs = [run for v in M.SPEEDS for run in M.zoo_runs(v)]
+    assert runs
+    for run in runs:
+        card = json.loads((run / "card.json").read_text())
+        assert card["env_id"] == M.ENV_ID and card["env_kwargs"]["action_mode"] == "stiffness"
+        assert (run / "model.zip").is_file() and (run / "vecnormalize.pkl").is_file()
+        assert not (run / "checkpoints").exists() and not (run / "tb").exists()
+        assert all(p.stat().st_size < 1_000_000 for p in run.rglob("*") if p.is_file())
+
+
 def test_best_constant_skips_stiffnesses_that_fall():
     def ep(cot, fall=""):
-        return M.Episode(cot, 0.5, 1.0, fall, np.zeros(1), np.zeros(1), np.zeros(1, bool))
+        return M.Episode(cot, 0.5, 1.0, fall, np.zeros(1), np.zeros(1), np.zeros(1, bool), {})
 
     r = M.SpeedResult(0.5, {}, {3.0: [ep(1.0, "hip too low")], 4.0: [ep(3.0)], 5.0: [ep(2.0), ep(2.5)]}, {})
     assert r.best_constant() == 5.0
@@ -75,6 +89,7 @@ def test_replace_block_needs_the_markers(tmp_path):
 @pytest.mark.parametrize("argv, message", [
     (["--speeds", "0.42"], "speed 0.42 is not a speed of the committed grid; valid:"),
     (["--speeds", "0.6", "--zoo", "."], "no agent ppo-monopod-v0.6-s<seed> in ."),
+    (["--zoo", "no/such/folder"], "no agent ppo-monopod-v0.4-s<seed> in no/such/folder"),
     (["--episodes", "0"], "--episodes 0 is not valid; valid: an integer >= 1"),
     (["--doc", "missing.md"], "--doc 'missing.md' is not a file"),
 ])
