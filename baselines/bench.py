@@ -379,8 +379,8 @@ def write_pareto(summary: dict, out_dir: Path) -> list[Path]:
     dashed lines through VS (an agent beats VS only in the upper-left quadrant).
 
     On the boom the lift is that of the last hop, the one meant to go over the obstacle: the bench's boom
-    episodes have one obstacle height and no policy clears it yet, so "highest obstacle cleared" would be
-    0 for every point; an agent clearing it in some episodes has its cleared share in the legend.
+    episodes have one obstacle height, so "highest obstacle cleared" would be that height or nothing for
+    each point; an agent clearing it in some episodes has its cleared share in the legend.
     """
     plt = pyplot()
     paths = []

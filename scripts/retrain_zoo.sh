@@ -7,8 +7,9 @@
 # In place and on the boom, one PPO agent per action family (binary, continuous, stiffness+vmc), seeds 0-2,
 # each with `vllsa train --seeds 0 1 2 --ray local --export`: the three seeds of one agent train at once as
 # Ray tasks, each exported (policy.npz/json/onnx) and checked on the robot path (in place), all in its card.
-# A rerun resumes: finished agents are skipped, interrupted ones continue from their newest checkpoint.
-# The agents trained on the previous model (their names below) are removed first.
+# In place, one more binary agent with energy_weight 0.005 (the point of the energy-weight sweep that is above
+# and left of VS, docs/agents.md). A rerun resumes: finished agents are skipped, interrupted ones continue
+# from their newest checkpoint.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -29,10 +30,18 @@ for env in ${ENVS:-inplace boom}; do
         inplace) env_id=vllsa_gym/InPlaceHop-v0 ;;
         boom) env_id=vllsa_gym/BoomHop-v0 ;;
     esac
-    for mode in binary continuous stiffness+vmc; do
+    agents=(binary continuous stiffness+vmc)
+    [ "$env" = inplace ] && agents+=(binary:energy_weight=0.005)
+    for agent in "${agents[@]}"; do
+        mode=${agent%%:*}
         name="ppo-$env-${mode/+/_}"   # e.g. ppo-inplace-stiffness_vmc -> runs ppo-inplace-stiffness_vmc-s0..2
-        echo "== $name ($env_id, $mode, $TIMESTEPS timesteps x 3 seeds) after $(( $(date +%s) - start )) s"
-        vllsa train --env "$env_id" --algo ppo --action-mode "$mode" --timesteps "$TIMESTEPS" --seeds 0 1 2 \
+        kwargs=()
+        if [ "$agent" != "$mode" ]; then   # mode:NAME=VALUE: an env kwarg, named in the agent's name
+            kwargs=(--env-kwarg "${agent#*:}")
+            name="$name-w${agent#*=}"   # ppo-inplace-binary-w0.005
+        fi
+        echo "== $name ($env_id, $mode ${kwargs[*]}, $TIMESTEPS timesteps x 3 seeds) after $(( $(date +%s) - start )) s"
+        vllsa train --env "$env_id" --algo ppo --action-mode "$mode" --timesteps "$TIMESTEPS" --seeds 0 1 2 "${kwargs[@]}" \
             --ray local --workers "$WORKERS" --runs-dir "$ZOO" --name "$name" --eval-episodes "$EVAL_EPISODES" --export --no-progress
     done
 done
