@@ -1,4 +1,4 @@
-"""The RL-against-the-optimum report (baselines/monopod_agents.py): its numbers come from the committed grid,
+"""The RL-against-the-optimum report (agents/monopod_agents.py): its numbers come from the committed grid,
 the env and the committed agents (docs/monopod.md, "RL against the optimum")."""
 
 import math
@@ -10,7 +10,7 @@ import pytest
 import vllsa_gym.envs  # noqa: F401  (registers the ids)
 from vllsa_gym.agents.callbacks import EVAL_SEED_OFFSET, run_eval_episode
 from vllsa_gym.agents.config import AgentConfigError, check_pairing
-from vllsa_gym.baselines import monopod_agents as M
+from vllsa_gym.agents import monopod_agents as M
 from vllsa_gym.baselines import trajopt_data as D
 from vllsa_gym.baselines.trajopt_grid import KIND_FAMILY_C
 from vllsa_gym.monopod.params import K_L_MAX, K_L_MIN
