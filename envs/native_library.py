@@ -18,6 +18,15 @@ Where no usable kernel is present (no compiler at install, a refused library),
 Python.  :func:`run_batch` spreads a vector env's rows over a thread pool: ctypes
 releases the GIL for the length of each C call.
 
+The ``mujoco`` module installs a C timer callback (``mjcb_time``) at import, and
+every ``mj_step`` then reads the clock at each of its stages for ``mjData.timer``
+(``mujoco.set_mjcb_time(None)`` restores that default rather than clearing it).
+For the kernel's steps that is a fifth of a boom tick and statistics nobody reads,
+so :func:`stage_timers_paused` clears the callback for the length of each kernel
+call and puts it back afterwards: the env's own ``mjData.timer`` stays zero, every
+other MuJoCo call of the process keeps its timers (bar one that runs on another
+thread while a kernel call is in flight).
+
 The module's top level uses the standard library only: ``setup.py`` loads it by
 file for :func:`source_digest`.
 """
@@ -30,8 +39,10 @@ import importlib.util
 import itertools
 import os
 import sys
+import threading
 import warnings
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 KERNEL_MODULE = "vllsa_gym.envs._leg_ticks"
@@ -92,6 +103,7 @@ def open_library(path: Path) -> ctypes.CDLL:
         raise RuntimeError(f"the kernel library {path} was built for mujoco version code {built_for}, the "
                            f"loaded mujoco is {mujoco.mj_version()} ({mujoco.__version__}); {rebuild}")
     mujoco_lib = ctypes.CDLL(str(mujoco_library_path()))  # the library the mujoco module loaded: same handle
+    _TIMER.append(ctypes.c_void_p.in_dll(mujoco_lib, "mjcb_time"))
     lib.vllsa_init.restype = None
     lib.vllsa_init.argtypes = [ctypes.c_void_p]
     lib.vllsa_init(ctypes.cast(mujoco_lib.mj_step, ctypes.c_void_p))
@@ -103,6 +115,30 @@ def open_library(path: Path) -> ctypes.CDLL:
 
 
 _KERNEL: list = []  # the loaded library, or the RuntimeError of the one try
+_TIMER: list = []  # libmujoco's mjcb_time variable, once the kernel is loaded
+_timer_lock = threading.Lock()
+_timer_users = [0, None]  # kernel calls in flight in this process, the callback they paused
+
+
+@contextmanager
+def stage_timers_paused():
+    """MuJoCo's stage timer callback ``mjcb_time`` cleared while the block runs, restored when the last
+    of the blocks in flight (on any thread) ends; nothing to do before the kernel is loaded."""
+    if not _TIMER:
+        yield
+        return
+    slot = _TIMER[0]
+    with _timer_lock:
+        if _timer_users[0] == 0:
+            _timer_users[1], slot.value = slot.value, None
+        _timer_users[0] += 1
+    try:
+        yield
+    finally:
+        with _timer_lock:
+            _timer_users[0] -= 1
+            if _timer_users[0] == 0:
+                slot.value = _timer_users[1]
 
 
 def load_kernel() -> ctypes.CDLL:
@@ -180,10 +216,11 @@ def run_batch(models, datas, cfg, st, out, noise, n_ticks, modes, nthread: int) 
             kernel.vllsa_leg_ticks_batch(*(None if x is None else x.ctypes.data + a * x.strides[0] for x in arrays),
                                          min(size, rows - a), out.shape[1], noise_stride)
 
-    helpers = [] if nthread == 1 else [_pool(nthread - 1).submit(work) for _ in range(nthread - 1)]
-    work()
-    for future in helpers:
-        future.result()
+    with stage_timers_paused():
+        helpers = [] if nthread == 1 else [_pool(nthread - 1).submit(work) for _ in range(nthread - 1)]
+        work()
+        for future in helpers:
+            future.result()
 
 
 def _pool(workers: int) -> ThreadPoolExecutor:
@@ -193,4 +230,4 @@ def _pool(workers: int) -> ThreadPoolExecutor:
 
 
 __all__ = ["KERNEL_MODULE", "SOURCE", "kernel_available", "kernel_path", "load_kernel", "mujoco_library_path",
-           "open_library", "run_batch", "source_digest"]
+           "open_library", "run_batch", "source_digest", "stage_timers_paused"]

@@ -36,7 +36,8 @@ import numpy as np
 from vllsa_gym import forward_gait, leg_dynamics, leg_loop, phases
 from vllsa_gym.envs import plant as leg_plant
 from vllsa_gym.envs.models import BOOM_RADIUS
-from vllsa_gym.envs.native_library import SOURCE, kernel_available, load_kernel  # noqa: F401  (SOURCE: re-exported)
+from vllsa_gym.envs.native_library import (SOURCE, kernel_available, load_kernel,  # noqa: F401  (SOURCE: re-exported)
+                                            stage_timers_paused)
 from vllsa_gym.envs.sim2real import DelayLine
 from vllsa_gym.envs.trace import TRACE_FIELDS
 from vllsa_gym.phases import PHASES, Phase
@@ -360,11 +361,13 @@ class NativeTicker:
         mode = MODES.index("SETTLE" if terms is None else "STEP")
         trace = env.trace
         rows = None if trace is None else np.empty((n, trace.row_width()))
-        done = load_kernel().vllsa_leg_ticks(plant.model._address, plant.data._address, self.cfg.ctypes.data,
-                                             self.st.ctypes.data, out.ctypes.data,
-                                             None if noise is None else noise.ctypes.data,
-                                             None if rows is None else rows.ctypes.data,
-                                             0 if rows is None else rows.shape[1], n, mode)
+        kernel = load_kernel()
+        with stage_timers_paused():
+            done = kernel.vllsa_leg_ticks(plant.model._address, plant.data._address, self.cfg.ctypes.data,
+                                          self.st.ctypes.data, out.ctypes.data,
+                                          None if noise is None else noise.ctypes.data,
+                                          None if rows is None else rows.ctypes.data,
+                                          0 if rows is None else rows.shape[1], n, mode)
         if rows is not None:
             trace.extend(rows[:done])
         if noise is not None and done < n:

@@ -112,6 +112,61 @@ def _site_dirs() -> list[str]:
     return sorted(d for d in dirs if Path(d).is_dir())
 
 
+def _timer_callback():
+    import ctypes
+
+    return ctypes.c_void_p.in_dll(ctypes.CDLL(str(native_library.mujoco_library_path())), "mjcb_time")
+
+
+def test_the_kernel_steps_without_mujocos_stage_timers_and_puts_them_back():
+    """The mujoco module's default ``mjcb_time`` reads the clock at every stage of every mj_step; the kernel's
+    steps run without it (the env's mjData.timer stays zero), and the callback is back after each call."""
+    import mujoco
+
+    callback = _timer_callback()
+    default = callback.value
+    assert default is not None  # installed by the mujoco module at import
+    env = gym.make(INPLACE, **QUICK)
+    env.reset(seed=0)
+    env.step(1)
+    data = env.unwrapped.plant.data
+    assert data.timer[mujoco.mjtTimer.mjTIMER_STEP].number > 0  # the kernel did step it
+    assert data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration == 0.0
+    assert callback.value == default
+    venv = gym.make_vec(INPLACE, num_envs=3, **QUICK)
+    venv.reset(seed=0)
+    venv.step(np.ones(3, dtype=int))
+    assert callback.value == default
+    venv.close()
+    other = mujoco.MjData(env.unwrapped.plant.model)  # MuJoCo outside the kernel keeps its timers
+    mujoco.mj_step(env.unwrapped.plant.model, other)
+    assert other.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0.0
+
+
+def test_the_timer_pause_restores_the_callback_after_overlapping_calls_on_threads():
+    import threading
+
+    native_library.load_kernel()
+    callback = _timer_callback()
+    default = callback.value
+    inside, release = threading.Barrier(3, timeout=30), threading.Event()
+
+    def call():
+        with native_library.stage_timers_paused():
+            inside.wait()
+            release.wait(30)
+
+    threads = [threading.Thread(target=call) for _ in range(2)]
+    for t in threads:
+        t.start()
+    inside.wait()
+    assert callback.value is None  # both in flight
+    release.set()
+    for t in threads:
+        t.join()
+    assert callback.value == default
+
+
 def test_a_wheel_carries_the_kernel_and_runs_it_without_a_compiler(tmp_path):
     source = tmp_path / "src"  # a copy of the checkout: the build writes nothing into the repo
     shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(*_NOT_SOURCES))
