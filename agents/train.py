@@ -125,8 +125,9 @@ def _plan(req: TrainRequest) -> dict:
             raise AgentConfigError(f"--resume: run {run} has no {rf.CONFIG}; start it without --resume")
         config = rf.read_json(run / rf.CONFIG)
         config.setdefault("hyperparam_overrides", {})  # runs from before sweeps
+        config.pop("run_dir", None)  # runs from before the config named no folder: the folder resumed is `run`
         asks = (("env_id", req.env_id), ("algo", req.algo), ("env_kwargs", env_kwargs),
-                ("hyperparam_overrides", dict(req.hyperparams)))
+                ("hyperparam_overrides", dict(req.hyperparams)), ("hyperparams", hp.raw))
         for key, asked in asks:
             if config[key] != asked:
                 raise AgentConfigError(f"--resume: run {run} has {key}={config[key]!r}, this command asks "
@@ -142,11 +143,11 @@ def _plan(req: TrainRequest) -> dict:
         if value < 1:
             raise AgentConfigError(f"{label} {value} is not valid; valid: an integer >= 1")
     return {
-        "name": name, "run_dir": str(run), "env_id": req.env_id, "env_kwargs": env_kwargs, "algo": req.algo,
+        "name": name, "env_id": req.env_id, "env_kwargs": env_kwargs, "algo": req.algo,
         "seed": int(req.seed), "timesteps": timesteps, "n_envs": n_envs, "hyperparams": hp.raw,
         "hyperparam_overrides": dict(req.hyperparams),
         "vec_env": vec_env_kind(req.env_id, n_envs, req.vec_env),
-        "hyperparams_file": str(Path(req.hyperparams_dir) / f"{req.algo}.yml"),
+        "hyperparams_file": hyperparams_label(Path(req.hyperparams_dir) / f"{req.algo}.yml"),
         "eval_freq": int(req.eval_freq or max(timesteps // EVALS_PER_RUN, 1)),
         "eval_episodes": int(req.eval_episodes),
         "checkpoint_freq": int(req.checkpoint_freq or max(timesteps // CHECKPOINTS_PER_RUN, 1)),
@@ -194,12 +195,20 @@ def _vec_env(config: dict, seed: int):
     return make_vec_env(factory, n_envs=config["n_envs"], seed=seed, vec_env_cls=cls)
 
 
-def _build(config: dict, run: Path, point: rf.ResumePoint | None):
+def hyperparams_label(path: Path) -> str:
+    """How a run's config names its hyper-parameter file: the shipped files as ``agents/hyperparams/<algo>.yml``
+    (the same on every machine and install), another file by the path it was given."""
+    try:
+        return (Path("agents") / HYPERPARAMS_DIR.name / path.resolve().relative_to(HYPERPARAMS_DIR.resolve())).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def _build(config: dict, run: Path, point: rf.ResumePoint | None, hyperparams_dir: Path):
     """(model, venv) new, or restored from a saved state."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    hp = load_hyperparams(config["algo"], config["env_id"], Path(config["hyperparams_file"]).parent,
-                          config.get("hyperparam_overrides"))
+    hp = load_hyperparams(config["algo"], config["env_id"], hyperparams_dir, config.get("hyperparam_overrides"))
     venv = _vec_env(config, config["seed"] + (point.steps if point else 0))
     tb = str(run / rf.TENSORBOARD)
     if point is None:
@@ -237,12 +246,12 @@ def train(req: TrainRequest) -> Path:
     from vllsa_gym.agents.callbacks import EvalLogCallback, TqdmCallback, read_eval_log
 
     config = _plan(req)
-    run = Path(config["run_dir"])
+    run = Path(req.runs_dir) / config["name"]
     resume_from = rf.resume_point(run) if req.resume else None
     done = resume_from.steps if resume_from else 0
     torch.set_num_threads(TORCH_THREADS)
     # the run folder is written only once the envs and the model exist: a bad option leaves nothing behind
-    model, venv = _build(config, run, resume_from)
+    model, venv = _build(config, run, resume_from, Path(req.hyperparams_dir))
     (run / rf.CHECKPOINTS).mkdir(parents=True, exist_ok=True)
     log = run / rf.EVAL_LOG
     if resume_from is None:

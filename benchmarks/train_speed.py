@@ -76,10 +76,10 @@ def vllsa_model(n_envs: int, timesteps: int, runs_dir: Path, vec_env: str = "aut
     """The PPO model and envs ``vllsa train --env InPlaceHop-v0 --algo ppo --n-envs K --vec-env V`` builds."""
     from vllsa_gym.agents.train import TrainRequest, _build, _plan
 
-    config = _plan(TrainRequest(env_id=IN_PLACE, algo="ppo", action_mode="binary", timesteps=timesteps,
-                                n_envs=n_envs, name=f"speed-{n_envs}-{vec_env}", runs_dir=runs_dir, progress=False,
-                                vec_env=vec_env))
-    model, _ = _build(config, Path(config["run_dir"]), None)
+    req = TrainRequest(env_id=IN_PLACE, algo="ppo", action_mode="binary", timesteps=timesteps, n_envs=n_envs,
+                       name=f"speed-{n_envs}-{vec_env}", runs_dir=runs_dir, progress=False, vec_env=vec_env)
+    config = _plan(req)
+    model, _ = _build(config, Path(runs_dir) / config["name"], None, Path(req.hyperparams_dir))
     model.tensorboard_log = None
     return model
 

@@ -146,6 +146,40 @@ def test_resume_after_an_interruption_continues_the_count(hp_dir, tmp_path, monk
     assert json.loads((run / rf.CARD).read_text())["timesteps"] == 320
 
 
+def test_a_run_folder_moved_elsewhere_resumes_where_it_now_is(hp_dir, tmp_path):
+    """The config names no folder: a copied run (a cloned zoo, another machine) continues in its new place."""
+    import shutil
+
+    first = train(request(hp_dir, tmp_path / "a", name="moving", timesteps=64, eval_freq=64, checkpoint_freq=64,
+                          n_envs=1))
+    config = json.loads((first / rf.CONFIG).read_text())
+    assert "run_dir" not in config and str(tmp_path) not in json.dumps(config)
+    shutil.move(str(first), str(tmp_path / "b" / "moving"))
+    run = train(request(hp_dir, tmp_path / "b", name="moving", timesteps=128, eval_freq=64, resume=True, n_envs=1))
+    assert run == tmp_path / "b" / "moving" and not (tmp_path / "a" / "moving").exists()
+    assert json.loads((run / rf.CARD).read_text())["timesteps"] == 128
+
+
+def test_resume_refuses_a_changed_hyperparameter_file(hp_dir, tmp_path):
+    import yaml
+
+    run = train(request(hp_dir, tmp_path, name="hp", timesteps=64, eval_freq=64, n_envs=1))
+    changed = tmp_path / "changed"
+    changed.mkdir()
+    table = {"ppo": {IN_PLACE: {**TINY["ppo"][IN_PLACE], "n_epochs": 3}}}
+    (changed / "ppo.yml").write_text(yaml.safe_dump(table["ppo"]))
+    with pytest.raises(AgentConfigError, match="--resume: run .* has hyperparams="):
+        train(request(changed, run.parent, name="hp", timesteps=128, resume=True, n_envs=1))
+
+
+def test_the_config_names_the_shipped_hyperparameters_by_their_place_in_the_package():
+    from vllsa_gym.agents.config import HYPERPARAMS_DIR
+    from vllsa_gym.agents.train import hyperparams_label
+
+    assert hyperparams_label(HYPERPARAMS_DIR / "ppo.yml") == "agents/hyperparams/ppo.yml"
+    assert hyperparams_label(Path("my/ppo.yml")) == str(Path("my/ppo.yml"))
+
+
 def _check(report):
     return report["check"]
 
