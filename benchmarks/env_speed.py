@@ -19,7 +19,11 @@ Rows (ticks are 1 ms control ticks, ``substeps`` MuJoCo steps each):
 * the native vector env (``gymnasium.make_vec``, N envs), resets included: N
   single envs' kernels in C calls on a thread pool per step (``vllsa_gym.envs.vector_env``);
 * Gymnasium's ``AsyncVectorEnv`` of the single env with 2 worker processes;
-* the controller alone (VMC + phase machine), from ``benchmarks/controller_tick.py``.
+* the controller alone (VMC + phase machine), from ``benchmarks/controller_tick.py``;
+* bare ``mj_step`` and ``mujoco.rollout`` again with MuJoCo's stage timer callback
+  cleared, as the kernel runs its steps (``native_library.stage_timers_paused``;
+  the ``mujoco`` module installs one at import): the limits without the clock
+  reads. The goals are against the stock rows, as a user runs MuJoCo.
 
 With ``--repeats R`` each row is timed R times, round-robin over the rows, and the best
 kept (a shared machine's spells of load weigh on every row alike). Prints a Markdown
@@ -42,6 +46,7 @@ import mujoco.rollout
 import numpy as np
 
 import vllsa_gym.envs  # noqa: F401  (registers the ids)
+from vllsa_gym.envs import native_library
 from vllsa_gym.envs.hop_env import CONTROL_DT
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -198,6 +203,13 @@ def vector_env(env_id: str, n: int, seconds: float, steps_per_call: int = 5, **k
     return rate
 
 
+def without_timers(row, *args) -> float:
+    """``row(*args)`` with MuJoCo's stage timer callback cleared, as the kernel's calls run."""
+    native_library.load_kernel()
+    with native_library.stage_timers_paused():
+        return row(*args)
+
+
 def best_of(timings: dict, repeats: int) -> dict[str, float]:
     """The best of ``repeats`` rates of each row (``timings``: name -> a function giving ticks/s), the rows
     timed round-robin, so that a spell of load on a shared machine weighs on every row alike."""
@@ -233,6 +245,9 @@ def main(argv=None) -> None:
             args.env, _ASYNC_WORKERS, args.seconds, steps_per_call=50, vectorization_mode="async"),
         own_bare: lambda: replay(model, recorded, 1, 1, substeps, args.seconds),
         own_limit: lambda: replay(model, recorded, args.n, os.cpu_count() or 1, substeps, args.seconds),
+        "bare mj_step, 1 MjData, stage timers off": lambda: without_timers(bare_mj_step, model, substeps, args.seconds),
+        f"mujoco.rollout, N={args.n}, {os.cpu_count()} threads, stage timers off": lambda: without_timers(
+            rollout, model, args.n, substeps, args.seconds),
     }
     rows = best_of(timings, args.repeats)
     single, bare = rows["single env (gymnasium.make)"], rows["bare mj_step, 1 MjData"]
