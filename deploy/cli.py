@@ -75,6 +75,9 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
                    help="stop after this wall time [s] (default: until SIGINT/SIGTERM)")
     p.add_argument("--pose", choices=("stance", "home"), default="stance",
                    help="initial pose: the controller's stance with the foot down, or the model's keyframe")
+    p.add_argument("--plant-params", default=None, metavar="FIT.json",
+                   help="the plant's constants from a fit (vllsa sysid --out) or hidden test values "
+                        "(docs/sysid.md) (default: the model's)")
     p.set_defaults(func=_cmd_sim_leg)
 
 
@@ -188,7 +191,11 @@ def _cmd_sim_leg(args: argparse.Namespace) -> int:
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        leg = SimLeg(bus, clock=args.clock, faults=faults, pose=args.pose, motors=args.protocol)
+        try:
+            leg = SimLeg(bus, clock=args.clock, faults=faults, pose=args.pose, motors=args.protocol,
+                         plant_params=args.plant_params)
+        except ValueError as exc:
+            return _fail("sim-leg", str(exc))
         print(f"sim-leg on {bus.channel_info}; protocol {args.protocol}; clock {args.clock}; faults "
               f"{', '.join(args.fault) or 'none'}", flush=True)
         stats = leg.run(args.duration, stop=lambda: stop["signal"] is not None)

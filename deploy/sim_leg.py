@@ -210,15 +210,19 @@ class SimLeg:
             environments reset); ``"home"``: the model's home keyframe.
         heartbeat_period_ticks, command_timeout_ticks, unbind_timeout: see the module docstring
             (None: the DBC's attributes).
+        plant_params: the new plant's constants (a ``vllsa sysid`` fit or hidden test values): a JSON file's
+            path or a dict of names to values (:func:`vllsa_gym.envs.plant_params.load_plant_params`); None:
+            the default plant.  Not with ``plant``.
 
     Raises:
         SimLegError: an unknown clock or a bad fault.
+        PlantParamsError: a bad ``plant_params`` (a ValueError naming the file or value).
     """
 
     def __init__(self, bus: can.BusABC, clock: str = "lockstep", faults: Iterable[FaultSpec | str] = (),
                  plant=None, slider_x0: float | None = None, pose: str = "stance", heartbeat_period_ticks: int = DEFAULT_HEARTBEAT_TICKS,
                  command_timeout_ticks: int | None = None, unbind_timeout: float | None = None,
-                 protocol: VllsaDbcProtocol | None = None, motors: str = "vllsa") -> None:
+                 protocol: VllsaDbcProtocol | None = None, motors: str = "vllsa", plant_params=None) -> None:
         if clock not in CLOCKS:
             raise SimLegError(f"clock {clock!r} is not valid; valid: {', '.join(CLOCKS)}")
         self.bus = bus
@@ -232,8 +236,11 @@ class SimLeg:
         """LK-TECH mode: motor id -> its newest request not answered yet."""
         if plant is None:
             from vllsa_gym.envs.plant import LegPlant
+            from vllsa_gym.envs.plant_params import load_plant_params
 
-            plant = LegPlant("inplace", control_dt=TICK_PERIOD_S)
+            plant = LegPlant("inplace", control_dt=TICK_PERIOD_S, plant_params=load_plant_params(plant_params))
+        elif plant_params is not None:
+            raise SimLegError("plant_params with a plant of one's own is not valid; valid: one of them")
         self.plant = plant
         if slider_x0 is None:
             from vllsa_gym.hop_controller import HopController

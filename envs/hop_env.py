@@ -70,6 +70,7 @@ as in-place.
 | ``collision_penalty`` | 1.0 | penalty for touching the obstacle (boom) |
 | ``sim2real`` | ``Sim2RealOptions()`` | latency, noise, randomisation (all off) |
 | ``params`` | ``RobotParams()`` | the robot's calibrated parameters |
+| ``plant_params`` | None | the plant's constants from a fit: a JSON file's path (``vllsa sysid --out fit.json``) or a dict of names to values, e.g. ``{"knee.damping": 0.02}`` (:data:`vllsa_gym.envs.plant_params.PARAMETERS`; docs/sysid.md); applied on top of ``params``, ``joint_motor`` and ``slider`` to the plant only: the controller keeps the nominal model, as on the robot |
 | ``knee_reading`` | None: ``params.leg``'s, ``"offset"`` | how the paper's knee angle is read: ``"offset"`` θ_K = flexion − 27.27° (Table I's 110° stop at Fig. 6's h_r), ``"flexion"`` θ_K = flexion (the reading before); sets ``params.leg.knee_offset`` (docs/model.md, "The knee-angle reading") |
 | ``joint_motor`` | None | overrides of both joint drives' :class:`~vllsa_gym.params.JointMotorParams` fields, e.g. ``{"V_bus": 24.0}`` (the bus voltage, default 48 V) or ``{"omega_nl": 17.7}`` [SI] (docs/model.md, "Joint motors") |
 | ``slider`` | None | overrides of the slider drive's :class:`~vllsa_gym.params.SliderParams` fields, e.g. ``{"breakaway_scale_beyond": 1.5}`` (the breakaway friction's growth beyond the measured 70 mm × 1.5; docs/model.md, "The slider beyond 70 mm") |
@@ -106,6 +107,7 @@ from vllsa_gym.envs.models import (BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, OB
 from vllsa_gym.envs.mujoco_attributes import MujocoAttributes
 from vllsa_gym.envs.native_tick import ENV_STATE_FIELDS, N_PENDING, check_native_tick, kernel_or_none
 from vllsa_gym.envs.plant import SENSOR_COUNT, LegPlant, Sensors
+from vllsa_gym.envs.plant_params import load_plant_params
 from vllsa_gym.envs.sim2real import DelayLine, ModelRandomizer, Sim2RealOptions, sample_params
 from vllsa_gym.envs.trace import TickTrace
 from vllsa_gym.forward_gait import GAITS, Course, ForwardGait, check_gait
@@ -155,7 +157,7 @@ class LegHopEnv(MujocoAttributes, gym.Env):
                  max_time: float | None = None, vllsa_connected: bool = True, energy_weight: float = 1e-3,
                  lift_weight: float = 1.0, progress_weight: float = 1.0, clearance_bonus: float = 1.0,
                  collision_penalty: float = 1.0, sim2real: Sim2RealOptions | None = None,
-                 params: RobotParams | None = None, knee_range: tuple[float, float] | None = None,
+                 params: RobotParams | None = None, plant_params: str | dict | None = None, knee_range: tuple[float, float] | None = None,
                  knee_reading: str | None = None, joint_motor: dict | None = None, slider: dict | None = None,
                  phase_detector: dict | None = None, obstacle_height: float | None = None,
                  gait: str | None = DEFAULT_GAIT, record_ticks: bool = False, native_tick: bool | None = None,
@@ -208,7 +210,11 @@ class LegHopEnv(MujocoAttributes, gym.Env):
         if self.gait is not None and self.mount != "boom":
             raise ValueError(f"gait={gait!r} is not valid for {type(self).__name__}; valid: None (the gaits "
                              f"{list(GAITS)} are the boom's)")
-        self.plant = LegPlant(self.mount, self.params, self.vllsa_connected, CONTROL_DT, obstacle_height)
+        self.plant_params = load_plant_params(plant_params)
+        self.plant = LegPlant(self.mount, self.params, self.vllsa_connected, CONTROL_DT, obstacle_height,
+                              self.plant_params)
+        self.plant_base = self.plant.params
+        """The plant's parameters: ``params`` with ``plant_params`` applied (randomised around, per episode)."""
         gains = replace(gain_set(self.gains_name), h_0=initial_crouch_depth(self.params.leg))
         self.controller = HopController(gains, self.params, n_hops=self.n_hops,
                                         vllsa_connected=self.vllsa_connected, dt=CONTROL_DT, detector=detector)
@@ -249,9 +255,9 @@ class LegHopEnv(MujocoAttributes, gym.Env):
         """The reset up to the settling: generator, parameters, pose, plant, controller, bookkeeping."""
         gym.Env.reset(self, seed=seed)
         rng = self.np_random
-        params = self.params
+        params = self.plant_base
         if self.sim2real.randomize:
-            params = sample_params(rng, self.params, self.sim2real.ranges)
+            params = sample_params(rng, self.plant_base, self.sim2real.ranges)
             self._randomizer.apply(rng, self.sim2real.ranges)
         else:
             self._randomizer.apply(None, self.sim2real.ranges)

@@ -25,6 +25,7 @@ import numpy as np
 
 from vllsa_gym.actuator import torque_unchecked
 from vllsa_gym.envs.models import BOOM_PIVOT_HEIGHT, BOOM_RADIUS, ModelIndices, load_model
+from vllsa_gym.envs.plant_params import PlantParams
 from vllsa_gym.joint_motor import EnergyMeter, JointMotor
 from vllsa_gym.kinematics import foot_position
 from vllsa_gym.params import RobotParams
@@ -85,15 +86,22 @@ class LegPlant:
         vllsa_connected: False disconnects the spring from the knee (dMD).
         control_dt: control period [s]; a whole number of physics steps.
         obstacle_height: the boom's obstacle height [m] (default the paper's 0.24 m; boom only).
+        plant_params: named plant constants to apply on top of ``params`` and the compiled model (a fit of
+            ``vllsa sysid``, :mod:`vllsa_gym.envs.plant_params`); None: ``params`` and the MJCF as they are.
 
     The knee's mechanical stop is ``params.leg``'s θ_K range (Table I: 50°-110°).
     """
 
     def __init__(self, mount: str = "inplace", params: RobotParams | None = None, vllsa_connected: bool = True,
-                 control_dt: float = 1e-3, obstacle_height: float | None = None):
+                 control_dt: float = 1e-3, obstacle_height: float | None = None,
+                 plant_params: PlantParams | None = None):
         self.params = params if params is not None else RobotParams()
+        if plant_params is not None:
+            self.params = plant_params.robot(self.params)
         self.mount = mount
         self.model = load_model(mount, knee_range=self.params.leg.knee_range, obstacle_height=obstacle_height)
+        if plant_params is not None:
+            plant_params.apply_model(self.model)
         self.data = mujoco.MjData(self.model)
         self.idx = ModelIndices.from_model(self.model)
         ratio = control_dt / self.model.opt.timestep
@@ -161,6 +169,25 @@ class LegPlant:
         self.hip_meter.reset()
         self.knee_meter.reset()
         self.state[:] = 0.0
+        self.state[_TAU_VLLSA] = self.spring_knee_torque()
+        return self.sensors()
+
+    def place(self, slider_x: float, theta_H: float, theta_K: float, dtheta_H: float, dtheta_K: float,
+              lift: float) -> Sensors:
+        """Put the in-place leg at joint angles [rad] and rates [rad/s] with its foot ``lift`` [m] above the
+        floor, the rail at rest and the slider at rest at ``slider_x`` [m] (a flight state read from a log).
+
+        Raises:
+            ValueError: on a mount without a rail (the boom's arc state is not set here).
+        """
+        i = self.idx
+        if i.rail_qpos is None:
+            raise ValueError(f"place() on mount {self.mount!r} is not valid; valid: 'inplace'")
+        self.reset(slider_x, theta_H, theta_K)
+        d = self.data
+        d.qpos[i.rail_qpos] += lift
+        d.qvel[i.hip_qvel], d.qvel[i.knee_qvel] = dtheta_H, dtheta_K
+        mujoco.mj_forward(self.model, d)
         self.state[_TAU_VLLSA] = self.spring_knee_torque()
         return self.sensors()
 

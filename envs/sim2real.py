@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from vllsa_gym.envs.plant_params import scale_bodies
 from vllsa_gym.params import RobotParams
 
 
@@ -101,9 +102,8 @@ class ModelRandomizer:
         m.geom_friction[self.foot_geom] = self.friction
         if rng is None:
             return
-        scale = rng.uniform(1.0 - ranges.link_masses, 1.0 + ranges.link_masses, size=len(self.bodies))
-        m.body_mass[self.bodies] *= scale
-        m.body_inertia[self.bodies] *= scale[:, None]
+        scale_bodies(m, self.bodies, rng.uniform(1.0 - ranges.link_masses, 1.0 + ranges.link_masses,
+                                                 size=len(self.bodies)))
         m.geom_friction[self.foot_geom, 0] *= _factor(rng, ranges.friction)
 
 

@@ -1,0 +1,1 @@
+"""System identification of the leg's plant from its own deploy logs (``vllsa sysid``, docs/sysid.md)."""
