@@ -12,14 +12,16 @@ it); ``mujoco.sysid.calculate_intervals`` turns the Jacobian at the optimum into
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import contextlib
+import io
+from dataclasses import dataclass
 
 import numpy as np
 
 from vllsa_gym.envs.plant_params import PARAMETERS, PlantParams, check_name, default_value
 from vllsa_gym.params import RobotParams
 from vllsa_gym.sysid.deploy_log import SIGNALS, resolution
-from vllsa_gym.sysid.predict import RunData, predict
+from vllsa_gym.sysid.predict import BLOCKS, RunData, predict
 
 DEFAULT_PARAMETERS = ("hip_motor.k_t", "knee_motor.k_t", "hip_motor.R", "knee_motor.R", "hip.damping",
                       "knee.damping", "slider.F_c0", "slider.mu", "slider.breakaway_per_stiffness")
@@ -29,8 +31,8 @@ BOUND_LOW, BOUND_HIGH = 0.1, 10.0
 """A parameter's search range as multiples of its default [-]."""
 CONFIDENCE = 0.95
 """Confidence level of the reported intervals [-]."""
-MAX_EVALUATIONS = 60
-"""Most residual evaluations of the optimiser's iterations (each one predicts every log once) [-]."""
+MAX_EVALUATIONS = 100
+"""Most residual evaluations of one block's optimiser iterations (each one predicts every log once) [-]."""
 DIFF_STEP = 1e-4
 """Relative finite-difference step of the Jacobian [-] (the replay is deterministic, so small steps are
 clean; far above the float noise of a rollout)."""
@@ -53,7 +55,6 @@ class FitResult:
     """The same with the fitted values."""
     logs: list[str]
     evaluations: int = 0
-    extras: dict = field(default_factory=dict)
 
     def plant_params(self) -> PlantParams:
         """The fitted values as plant parameters."""
@@ -79,11 +80,19 @@ def _finite_or_none(value: float):
 
 _DIVERGED = 1e6
 """Residual [steps] of a prediction whose simulation failed (a finite, large value keeps the optimiser going)."""
+STAGES = {"currents": ("hip_motor", "knee_motor"), "slider": ("slider", "spring")}
+"""Which block fits which parameter groups (the rest, the joints' and links', the ``flight`` block)."""
 
 
-def errors(data: RunData, plant_params: PlantParams | None) -> np.ndarray:
+def block_of(name: str) -> str:
+    """The block (:data:`~vllsa_gym.sysid.predict.BLOCKS`) whose signals determine parameter ``name``."""
+    group = name.partition(".")[0]
+    return next((block for block, groups in STAGES.items() if group in groups), "flight")
+
+
+def errors(data: RunData, plant_params: PlantParams | None, blocks=tuple(BLOCKS)) -> np.ndarray:
     """Predicted less logged signals of a run in quantisation steps, shape (n, 8), NaN where not predicted."""
-    return (predict(data, plant_params) - data.run.signals) / resolution()
+    return (predict(data, plant_params, blocks) - data.run.signals) / resolution()
 
 
 def rms_per_signal(runs: list[RunData], plant_params: PlantParams | None) -> dict[str, float]:
@@ -92,44 +101,58 @@ def rms_per_signal(runs: list[RunData], plant_params: PlantParams | None) -> dic
     return {name: float(np.sqrt(np.nanmean(stacked[:, k] ** 2))) for k, name in enumerate(SIGNALS)}
 
 
-def residual(runs: list[RunData], masks: list[np.ndarray], plant_params: PlantParams | None) -> np.ndarray:
-    """The flat residual: :func:`errors` at the ``masks`` (what the blocks predict with the defaults, fixed
-    through the fit), a failed simulation's NaN as a large number."""
-    return np.nan_to_num(np.concatenate([errors(d, plant_params)[m] for d, m in zip(runs, masks)]), nan=_DIVERGED)
+def residual(runs: list[RunData], plant_params: PlantParams | None, block: str) -> np.ndarray:
+    """The flat residual of ``block``: its signals' :func:`errors` where it predicts them, a failed
+    simulation's NaN as a large number (the ticks a block predicts do not depend on the parameters)."""
+    columns = [SIGNALS.index(name) for name in BLOCKS[block]]
+    parts = []
+    for data in runs:
+        error, predicted = errors(data, plant_params, (block,))[:, columns], data.predicted[block]
+        parts.append(np.nan_to_num(error[predicted], nan=_DIVERGED))
+    return np.concatenate(parts)
 
 
 def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) -> FitResult:
-    """Fit ``names`` to ``runs`` (see the module docstring); a tqdm bar counts the residual evaluations."""
+    """Fit ``names`` to ``runs`` (see the module docstring), block by block in :data:`BLOCKS`' order (each
+    with the values fitted before it); a tqdm bar counts the replays."""
     from mujoco import sysid
     from tqdm import tqdm
 
     from vllsa_gym.envs.plant import LegPlant
 
+    if not hasattr(sysid, "optimize"):  # mujoco.sysid hides its missing optional dependencies
+        raise ModuleNotFoundError("mujoco.sysid's optional dependencies are missing", name="mujoco_sysid")
     names = [check_name(n) for n in names]
     model = LegPlant("inplace").model
-    defaults = np.array([default_value(n, RobotParams(), model) for n in names])
-    params = sysid.ParameterDict()
-    for name, d in zip(names, defaults):
-        low = 0.0 if PARAMETERS[name].zero_valid else d * BOUND_LOW
-        params.add(sysid.Parameter(name, d, low, d * BOUND_HIGH))
-    masks = [np.isfinite(predict(d, None)) for d in runs]
+    defaults = {n: default_value(n, RobotParams(), model) for n in names}
+    fitted, intervals, evaluations = {}, {}, 0
     bar = tqdm(desc="sysid: replays", unit="replay", disable=not progress)
+    for block in BLOCKS:
+        mine = [n for n in names if block_of(n) == block]
+        if not mine:
+            continue
+        params = sysid.ParameterDict()
+        for name in mine:
+            d = defaults[name]
+            params.add(sysid.Parameter(name, d, 0.0 if PARAMETERS[name].zero_valid else d * BOUND_LOW,
+                                       d * BOUND_HIGH))
 
-    def residual_fn(x, pdict):
-        pdict.update_from_vector(np.asarray(x, dtype=float))
-        bar.update(1)
-        return [residual(runs, masks, PlantParams({n: float(pdict[n].value[0]) for n in names}))], None, None
+        def residual_fn(x, pdict, block=block, mine=mine):
+            pdict.update_from_vector(np.asarray(x, dtype=float))
+            bar.update(1)
+            values = {**fitted, **{n: float(pdict[n].value[0]) for n in mine}}
+            return [residual(runs, PlantParams(values), block)], None, None
 
-    r0 = residual(runs, masks, None)
-    opt, result = sysid.optimize(params, residual_fn, optimizer="scipy", verbose=False, max_iters=MAX_EVALUATIONS,
-                                 diff_step=DIFF_STEP, x_scale="jac", ftol=TOLERANCE, xtol=TOLERANCE,
-                                 gtol=TOLERANCE)
+        with contextlib.redirect_stdout(io.StringIO()):  # the scipy backend prints its iterations
+            opt, result = sysid.optimize(params, residual_fn, optimizer="scipy", verbose=False,
+                                         max_iters=MAX_EVALUATIONS, diff_step=DIFF_STEP, x_scale="jac",
+                                         ftol=TOLERANCE, xtol=TOLERANCE, gtol=TOLERANCE)
+        fitted.update({n: float(opt[n].value[0]) for n in mine})
+        final = residual(runs, PlantParams(fitted), block)
+        _, half = sysid.calculate_intervals([final], np.asarray(result.jac), alpha=1.0 - CONFIDENCE)
+        intervals.update(zip(mine, np.asarray(half, dtype=float).tolist()))
+        evaluations += int(getattr(result, "nfev", 0))
     bar.close()
-    value = opt.as_vector()
-    fitted = PlantParams(dict(zip(names, value.tolist())))
-    r1 = residual(runs, masks, fitted)
-    _, intervals = sysid.calculate_intervals([r1], np.asarray(result.jac), alpha=1.0 - CONFIDENCE)
-    return FitResult(names, defaults, value, np.asarray(intervals, dtype=float), rms_per_signal(runs, None),
-                     rms_per_signal(runs, fitted),
-                     [d.run.path for d in runs], int(getattr(result, "nfev", 0)),
-                     {"cost_before": float(r0 @ r0) / 2, "cost_after": float(r1 @ r1) / 2})
+    return FitResult(names, np.array([defaults[n] for n in names]), np.array([fitted[n] for n in names]),
+                     np.array([intervals[n] for n in names]), rms_per_signal(runs, None),
+                     rms_per_signal(runs, PlantParams(fitted)), [d.run.path for d in runs], evaluations)

@@ -22,7 +22,7 @@ prediction and NaN where no block predicts (row 0, the joint signals outside the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +64,9 @@ class RunData:
     windows: tuple[tuple[int, int], ...]
     """(first, end) tick of each flight window: the replay starts from the answer of ``first`` and predicts
     ``first + 1`` to ``end − 1``."""
+    predicted: dict = field(default_factory=dict)
+    """Block name -> (n, its signals) bool array of the ticks it predicts with the default plant (the fit's
+    residual keeps these whatever the parameters)."""
 
 
 def flight_windows(run: LoggedRun) -> tuple[tuple[int, int], ...]:
@@ -106,17 +109,19 @@ def load_run(path) -> RunData:
     from vllsa_gym.sysid.deploy_log import read_run
 
     run = read_run(path)
-    return RunData(run, flight_windows(run))
+    data = RunData(run, flight_windows(run))
+    prediction = predict(data)
+    return replace(data, predicted={block: np.isfinite(prediction[:, [_COL[n] for n in names]])
+                                    for block, names in BLOCKS.items()})
 
 
-def predict(data: RunData, plant_params: PlantParams | None = None) -> np.ndarray:
-    """The model's prediction of ``data``'s signals, shape (n, 8), NaN where no block predicts."""
-    run = data.run
+def predict(data: RunData, plant_params: PlantParams | None = None, blocks=tuple(BLOCKS)) -> np.ndarray:
+    """The model's prediction of ``data``'s signals by ``blocks`` (:data:`BLOCKS`), shape (n, 8), NaN where no
+    block predicts."""
     plant = LegPlant("inplace", control_dt=TICK_PERIOD_S, plant_params=plant_params)
-    out = np.full_like(run.signals, np.nan)
-    _currents(run, plant, out)
-    _slider(run, plant, out)
-    _flight(data, plant, out)
+    out = np.full_like(data.run.signals, np.nan)
+    for block in blocks:
+        _PREDICTORS[block](data, plant, out)
     return out
 
 
@@ -124,14 +129,16 @@ def _enabled(run: LoggedRun) -> np.ndarray:
     return run.commands[:, 3] > 0
 
 
-def _currents(run: LoggedRun, plant: LegPlant, out: np.ndarray) -> None:
+def _currents(data: RunData, plant: LegPlant, out: np.ndarray) -> None:
+    run = data.run
     enabled = _enabled(run)[1:]
     for k, drive, rate in ((0, plant.hip_motor, "dtheta_H"), (1, plant.knee_motor, "dtheta_K")):
         tau = np.where(enabled, drive.saturate(run.commands[1:, k], run.signals[:-1, _COL[rate]]), 0.0)
         out[1:, _COL[("current_hip", "current_knee")[k]]] = drive.current(tau)
 
 
-def _slider(run: LoggedRun, plant: LegPlant, out: np.ndarray) -> None:
+def _slider(data: RunData, plant: LegPlant, out: np.ndarray) -> None:
+    run = data.run
     x_col, i_col = _COL["slider_x"], _COL["current_slider"]
     drive = SliderDrive(plant.params.spring, plant.params.slider, float(run.signals[0, x_col]))
     q = np.clip((run.signals[:, _COL["theta_K"]] - plant.theta0) / plant.ratio, 0.0, plant.q_max)
@@ -157,3 +164,6 @@ def _flight(data: RunData, plant: LegPlant, out: np.ndarray) -> None:
             if plant.sim_error:
                 break
             out[tick, cols] = sensors.values()[:len(cols)]
+
+
+_PREDICTORS = {"currents": _currents, "slider": _slider, "flight": _flight}

@@ -92,8 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
     from vllsa_gym.baselines.optimal_cli import add_parser as add_optimal_parser
     from vllsa_gym.viz.cli import add_parsers as add_view_parsers
     from vllsa_gym.deploy.cli import add_parsers as add_deploy_parsers
+    from vllsa_gym.sysid.cli import add_parsers as add_sysid_parsers
 
-    for add in (add_bench_parsers, add_optimal_parser, add_view_parsers, add_agent_parsers, add_deploy_parsers):
+    for add in (add_bench_parsers, add_optimal_parser, add_view_parsers, add_agent_parsers, add_deploy_parsers,
+                add_sysid_parsers):
         add(sub)
     return parser
 
