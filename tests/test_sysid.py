@@ -1,0 +1,187 @@
+"""vllsa sysid: plant parameters, deploy logs read back, the fit's recovery of hidden parameters.
+
+Every log here is written by the real runtime (DeployRuntime) over a python-can ``virtual`` bus against
+the simulated leg (SimLeg), as agents.robot_check runs it; the fitter gets only the log folders.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import uuid
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import vllsa_gym.envs  # noqa: F401 - registers the ids
+from vllsa_gym.envs.plant import LegPlant
+from vllsa_gym.envs.plant_params import PlantParams, PlantParamsError, default_value, load_plant_params
+from vllsa_gym.params import RobotParams
+
+HIDDEN = {"hip_motor.k_t": 2.24, "knee_motor.k_t": 3.64, "hip_motor.R": 0.77, "knee_motor.R": 0.385,
+          "hip.damping": 0.014, "knee.damping": 0.0065, "slider.F_c0": 92.8, "slider.mu": 3.68,
+          "slider.breakaway_per_stiffness": 7.42}
+"""The leg's hidden values: each 20-50 % off the default (k_t −20/+30 %, R +40/−30 %, damping +40/−35 %, the
+slider's friction +35/−30/+30 %)."""
+
+
+def deploy_log(folder, plant_params=None, max_time=3.0, faults=()):
+    """A vllsa deploy run of the VS policy (two hops) on the simulated leg: frames.asc and trace.csv in
+    ``folder``."""
+    from vllsa_gym.deploy.bus import open_bus
+    from vllsa_gym.deploy.logs import FrameLog, TraceLog
+    from vllsa_gym.deploy.policies import load_policy
+    from vllsa_gym.deploy.runtime import DeployRuntime, RuntimeConfig
+    from vllsa_gym.deploy.safety import SafetyLimits
+    from vllsa_gym.deploy.sim_leg import SimLeg
+    from vllsa_gym.deploy.timing import SteppedClock
+
+    folder.mkdir(parents=True, exist_ok=True)
+    channel = f"sysid-{uuid.uuid4()}"
+    ctl, leg = open_bus("virtual", channel), open_bus("virtual", channel)
+    try:
+        sim = SimLeg(leg, "lockstep", faults=faults, plant_params=plant_params)
+        config = RuntimeConfig(n_hops=3, max_time=max_time, listen_time=0.0, session_id=7,
+                               limits=SafetyLimits(angle_margin=math.radians(5.0)))
+        DeployRuntime(ctl, load_policy("vs"), SteppedClock(sim.poll), config, FrameLog(folder / "frames.asc"),
+                      TraceLog(folder / "trace.csv")).run()
+    finally:
+        ctl.shutdown()
+        leg.shutdown()
+    return folder
+
+
+@pytest.fixture(scope="module")
+def short_log(tmp_path_factory):
+    return deploy_log(tmp_path_factory.mktemp("short"), max_time=0.6)
+
+
+# -- plant parameters -------------------------------------------------------------------------------------
+
+def test_plant_params_reach_the_plant_and_the_model(tmp_path):
+    path = tmp_path / "fit.json"
+    path.write_text(json.dumps({"parameters": {"knee_motor.k_t": {"value": 3.0, "interval": 0.1},
+                                               "knee.damping": 0.05, "thigh.mass": 2.0}}))
+    plant = LegPlant("inplace", plant_params=load_plant_params(str(path)))
+    nominal = LegPlant("inplace")
+    assert plant.params.knee_motor.k_t == 3.0 and plant.params.hip_motor.k_t == nominal.params.hip_motor.k_t
+    assert default_value("knee.damping", plant.params, plant.model) == 0.05
+    thigh = plant.model.body("thigh").id
+    scale = 2.0 / nominal.model.body_mass[thigh]
+    assert plant.model.body_mass[thigh] == pytest.approx(2.0)
+    np.testing.assert_allclose(plant.model.body_inertia[thigh], nominal.model.body_inertia[thigh] * scale)
+
+
+def test_env_uses_plant_params_for_the_plant_only(tmp_path):
+    env = gym.make("vllsa_gym/InPlaceHop-v0", plant_params={"hip_motor.R": 0.7, "hip.damping": 0.03}).unwrapped
+    env.reset(seed=0)
+    assert env.plant.params.hip_motor.R == 0.7 and env.controller.params.hip_motor.R == RobotParams().hip_motor.R
+    assert env.plant.model.dof_damping[env.plant.model.joint("hip").dofadr[0]] == 0.03
+    env.close()
+
+
+@pytest.mark.parametrize("value, fragment", [
+    ({"knee.dampin": 0.1}, "'knee.dampin' is not known; valid: hip_motor.k_t"),
+    ({"knee_motor.k_t": -1.0}, "knee_motor.k_t = -1.0 is not valid; valid: a finite number > 0"),
+    ({"knee.damping": float("nan")}, "knee.damping = nan is not valid"),
+    ("missing.json", "does not exist"),
+])
+def test_bad_plant_params_end_in_one_line(tmp_path, value, fragment):
+    if isinstance(value, str):
+        value = str(tmp_path / value)
+    with pytest.raises(PlantParamsError, match=None) as info:
+        gym.make("vllsa_gym/InPlaceHop-v0", plant_params=value)
+    assert fragment in str(info.value) and "\n" not in str(info.value)
+
+
+# -- logs read back ---------------------------------------------------------------------------------------
+
+def test_log_is_read_tick_by_tick_and_the_default_plant_predicts_it(short_log):
+    from vllsa_gym.sysid.fit import rms_per_signal
+    from vllsa_gym.sysid.predict import load_run
+
+    data = load_run(short_log)
+    assert data.run.ticks > 500 and data.run.commands[:, 3].any()
+    rms = rms_per_signal([data], None)
+    # the plant that made the log predicts it to about a quantisation step (uniform rounding: 0.29)
+    assert rms["current_hip"] < 0.5 and rms["current_knee"] < 0.5 and rms["slider_x"] < 2.0, rms
+    wrong = rms_per_signal([data], PlantParams({"knee_motor.k_t": 3.5}))
+    assert wrong["current_knee"] > 20 * rms["current_knee"]
+
+
+def _run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "vllsa_gym.cli", "sysid", *args], capture_output=True, text=True,
+                          timeout=120)
+
+
+def _one_line(result, fragment):
+    assert result.returncode == 2, result.stdout
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    assert fragment in lines[0], lines[0]
+
+
+def test_truncated_log_ends_in_one_line(short_log, tmp_path):
+    folder = tmp_path / "cut"
+    folder.mkdir()
+    text = (short_log / "frames.asc").read_text()
+    (folder / "frames.asc").write_text(text[:len(text) // 2])
+    (folder / "trace.csv").write_text((short_log / "trace.csv").read_text())
+    _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "is truncated")
+
+
+def test_dropped_frame_ends_in_one_line(tmp_path):
+    folder = deploy_log(tmp_path / "drop", max_time=0.3, faults=["drop@200:1"])
+    _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "(a dropped frame)")
+
+
+def test_another_legs_log_ends_in_one_line(short_log, tmp_path):
+    import can
+
+    folder = tmp_path / "other"
+    folder.mkdir()
+    with can.Logger(str(folder / "frames.asc")) as writer:
+        for k, msg in enumerate(can.LogReader(str(short_log / "frames.asc"))):
+            if k == 50:  # another leg's node on the bus: an id this leg's DBC does not have
+                writer.on_message_received(can.Message(arbitration_id=0x2A1, data=bytes(8), timestamp=msg.timestamp))
+            writer.on_message_received(msg)
+    (folder / "trace.csv").write_text((short_log / "trace.csv").read_text())
+    _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "is not this leg's")
+
+
+# -- recovery of hidden parameters ------------------------------------------------------------------------
+
+RECOVERED = ("hip_motor.k_t", "knee_motor.R")
+"""The hidden values the fit puts inside its interval today (docs/sysid.md, "What the fit recovers")."""
+
+
+@pytest.mark.slow
+def test_fit_recovers_hidden_parameters_and_predicts_a_held_out_hop_better(tmp_path):
+    from vllsa_gym.sysid.predict import load_run
+    from vllsa_gym.sysid.report import rms_steps
+
+    hidden = tmp_path / "hidden.json"  # the sim-leg reads it; the fitter only gets the log folders
+    hidden.write_text(json.dumps({"parameters": HIDDEN}))
+    fit_logs = [deploy_log(tmp_path / "fit0", str(hidden))]
+    held_out = deploy_log(tmp_path / "held_out", str(hidden), max_time=2.0)
+    out = tmp_path / "fit.json"
+    result = _run_cli(*map(str, fit_logs), "--out", str(out), "--no-progress")
+    assert result.returncode == 0, result.stderr
+    fitted = json.loads(out.read_text())["parameters"]
+    for name in RECOVERED:
+        entry = fitted[name]
+        assert entry["interval"] is not None and abs(entry["value"] - HIDDEN[name]) <= entry["interval"], (name, entry)
+    for name in ("hip_motor.k_t", "knee_motor.k_t", "knee_motor.R", "knee.damping",
+                 "slider.breakaway_per_stiffness"):
+        assert abs(fitted[name]["value"] / HIDDEN[name] - 1) < 0.02, (name, fitted[name])
+    assert fitted["hip_motor.R"]["interval"] is None  # the hip never reaches its torque-speed line in a hop
+    data = load_run(held_out)
+    from vllsa_gym.sysid.fit import FitResult
+
+    names = list(fitted)
+    fit = FitResult(names, np.array([fitted[n]["default"] for n in names]),
+                    np.array([fitted[n]["value"] for n in names]), np.zeros(len(names)), {}, {}, [])
+    assert rms_steps(data, fit) < 0.2 * rms_steps(data, None)
