@@ -173,9 +173,10 @@ class LegPlant:
         return self.sensors()
 
     def place(self, slider_x: float, theta_H: float, theta_K: float, dtheta_H: float, dtheta_K: float,
-              lift: float) -> Sensors:
+              lift: float, rail_velocity: float = 0.0) -> Sensors:
         """Put the in-place leg at joint angles [rad] and rates [rad/s] with its foot ``lift`` [m] above the
-        floor, the rail at rest and the slider at rest at ``slider_x`` [m] (a flight state read from a log).
+        floor, the rail moving up at ``rail_velocity`` [m/s] and the slider at rest at ``slider_x`` [m] (a
+        flight state read from a log).
 
         Raises:
             ValueError: on a mount without a rail (the boom's arc state is not set here).
@@ -186,7 +187,7 @@ class LegPlant:
         self.reset(slider_x, theta_H, theta_K)
         d = self.data
         d.qpos[i.rail_qpos] += lift
-        d.qvel[i.hip_qvel], d.qvel[i.knee_qvel] = dtheta_H, dtheta_K
+        d.qvel[i.rail_qvel], d.qvel[i.hip_qvel], d.qvel[i.knee_qvel] = rail_velocity, dtheta_H, dtheta_K
         mujoco.mj_forward(self.model, d)
         self.state[_TAU_VLLSA] = self.spring_knee_torque()
         return self.sensors()

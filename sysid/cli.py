@@ -43,6 +43,7 @@ def _cmd_sysid(args: argparse.Namespace) -> int:
     except ValueError as exc:
         return _fail(str(exc))
     result = fit(runs, names, progress=not args.no_progress)
+    runs = result.runs(runs)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result.to_json(), indent=2) + "\n", encoding="utf-8")

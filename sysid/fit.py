@@ -1,27 +1,34 @@
 """The least-squares fit of plant parameters to deploy logs, with confidence intervals.
 
 The decision variables are the chosen :data:`~vllsa_gym.envs.plant_params.PARAMETERS`, held in
-``mujoco.sysid``'s :class:`~mujoco.sysid.ParameterDict` (value, default as nominal, bounds
-[:data:`BOUND_LOW`, :data:`BOUND_HIGH`] × the default, or from 0 for a parameter that may be 0).
-The residual is every predicted signal of every log (:func:`~vllsa_gym.sysid.predict.predict`) less the
-logged one, over the signal's DBC resolution (so that each signal counts in its own quantisation steps).
-``mujoco.sysid.optimize`` runs scipy's trust-region least squares on it (the plant is not a pure MuJoCo
-model: its spring, slider and drives are outside MjModel, so ``mujoco.sysid``'s own rollout cannot replay
-it); ``mujoco.sysid.calculate_intervals`` turns the Jacobian at the optimum into the 95 % intervals.
+``mujoco.sysid``'s :class:`~mujoco.sysid.ParameterDict` (bounds [:data:`BOUND_LOW`, :data:`BOUND_HIGH`] ×
+the default, or from 0 for a parameter that may be 0), and in the ``flight`` block one nuisance value per
+flight window, the rail's velocity at its start (:data:`RAIL_VELOCITY`: not logged, but it moves the joints
+through the rail's damping; taken as 0 it biases the joints' damping). The residual is every predicted
+signal of every log (:func:`~vllsa_gym.sysid.predict.predict`) less the logged one, over the signal's DBC
+resolution (so that each signal counts in its own quantisation steps). ``mujoco.sysid.optimize`` runs
+scipy's trust-region least squares on it, block by block (the plant is not a pure MuJoCo model: its spring,
+slider and drives are outside MjModel, so ``mujoco.sysid``'s own rollout cannot replay it), from the
+defaults or, for the slider's friction law, from its linear solution (:mod:`~vllsa_gym.sysid.start`). The
+fit is then polished on the distinct informative rows and its intervals are the cluster-robust ones of
+:mod:`~vllsa_gym.sysid.intervals`, over the groups of :func:`_groups`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from vllsa_gym.envs.plant_params import PARAMETERS, PlantParams, check_name, default_value
 from vllsa_gym.params import RobotParams
 from vllsa_gym.sysid.deploy_log import SIGNALS, resolution
+from vllsa_gym.sysid.intervals import distinct_rows, half_intervals
 from vllsa_gym.sysid.predict import BLOCKS, RunData, predict
+from vllsa_gym.sysid.start import FRICTION_LAW, friction_start
 
 DEFAULT_PARAMETERS = ("hip_motor.k_t", "knee_motor.k_t", "hip_motor.R", "knee_motor.R", "hip.damping",
                       "knee.damping", "slider.F_c0", "slider.mu", "slider.breakaway_per_stiffness")
@@ -38,6 +45,10 @@ DIFF_STEP = 1e-4
 clean; far above the float noise of a rollout)."""
 TOLERANCE = 1e-10
 """Relative tolerance of the cost, the step and the gradient at which the optimiser stops [-]."""
+RAIL_VELOCITY = "rail_velocity"
+"""The ``flight`` block's nuisance parameter: the rail's velocity at the start of each window [m/s]."""
+RAIL_VELOCITY_BOUND = 5.0
+"""Its search range, ± [m/s] (a hop's take-off speed is under 3 m/s)."""
 
 
 @dataclass
@@ -55,6 +66,13 @@ class FitResult:
     """The same with the fitted values."""
     logs: list[str]
     evaluations: int = 0
+    rail_velocity: list[list[float]] = field(default_factory=list)
+    """Per log the fitted rail velocity at the start of each flight window [m/s] (the nuisance values)."""
+
+    def runs(self, runs: list[RunData]) -> list[RunData]:
+        """``runs`` (the fitted logs, in order) with their fitted rail velocities."""
+        return [replace(d, rail_velocity=tuple(v)) for d, v in zip(runs, self.rail_velocity)] if \
+            self.rail_velocity else runs
 
     def plant_params(self) -> PlantParams:
         """The fitted values as plant parameters."""
@@ -70,6 +88,7 @@ class FitResult:
             "confidence": CONFIDENCE,
             "residual_rms_steps": {"before": self.rms_before, "after": self.rms_after},
             "logs": self.logs,
+            "rail_velocity_m_s": self.rail_velocity,
             "evaluations": self.evaluations,
         }
 
@@ -101,15 +120,83 @@ def rms_per_signal(runs: list[RunData], plant_params: PlantParams | None) -> dic
     return {name: float(np.sqrt(np.nanmean(stacked[:, k] ** 2))) for k, name in enumerate(SIGNALS)}
 
 
+def _with_rail(runs: list[RunData], rail_velocity: np.ndarray | None) -> list[RunData]:
+    """``runs`` with their windows' rail velocities taken in order from ``rail_velocity`` (None: as they are)."""
+    if rail_velocity is None:
+        return runs
+    bounds = np.cumsum([0] + [len(d.windows) for d in runs])
+    return [replace(d, rail_velocity=tuple(rail_velocity[a:b].tolist())) for d, a, b in zip(runs, bounds, bounds[1:])]
+
+
+def _rows(data: RunData, block: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (tick, column) of each of ``block``'s residual rows in ``data``, in :func:`residual`'s order."""
+    columns = np.array([SIGNALS.index(name) for name in BLOCKS[block]])
+    ticks, which = np.nonzero(data.predicted[block])
+    return ticks, columns[which]
+
+
 def residual(runs: list[RunData], plant_params: PlantParams | None, block: str) -> np.ndarray:
     """The flat residual of ``block``: its signals' :func:`errors` where it predicts them, a failed
     simulation's NaN as a large number (the ticks a block predicts do not depend on the parameters)."""
-    columns = [SIGNALS.index(name) for name in BLOCKS[block]]
     parts = []
     for data in runs:
-        error, predicted = errors(data, plant_params, (block,))[:, columns], data.predicted[block]
-        parts.append(np.nan_to_num(error[predicted], nan=_DIVERGED))
+        ticks, columns = _rows(data, block)
+        parts.append(np.nan_to_num(errors(data, plant_params, (block,))[ticks, columns], nan=_DIVERGED))
     return np.concatenate(parts)
+
+
+def _window_of_rows(runs: list[RunData], block: str) -> np.ndarray:
+    """For each residual row of ``block`` the flight window (numbered over every run) its tick lies in, or
+    −1 outside every window (the ``currents`` and ``slider`` rows)."""
+    labels, offset = [], 0
+    for data in runs:
+        ticks, _ = _rows(data, block)
+        window = np.full(data.run.ticks, -1)
+        for k, (first, end) in enumerate(data.windows):
+            window[first + 1:end] = offset + k
+        labels.append(window[ticks])
+        offset += len(data.windows)
+    return np.concatenate(labels)
+
+
+def _groups(block: str, windows: np.ndarray, keep: np.ndarray, n_rail: int) -> np.ndarray:
+    """The group (:func:`~vllsa_gym.sysid.intervals.half_intervals`) of each kept residual row of ``block``:
+    rows whose errors share a replayed state. ``flight``: its window (restarted from one logged state);
+    ``slider``: its move, a run of consecutive rows that depend on the parameters (the replayed drive
+    carries a timing error from breakaway to arrival, where the slider rests on its target again);
+    ``currents``: each row alone (a tick's current depends on that tick's inputs only)."""
+    if block == "flight":
+        return windows[keep]
+    rows = np.flatnonzero(keep)
+    if block == "slider":
+        return n_rail + np.cumsum(np.diff(rows, prepend=-2) > len(BLOCKS[block]))
+    return n_rail + rows
+
+
+def _start(runs: list[RunData], names: list[str], defaults: dict, plant) -> dict[str, float]:
+    """Each parameter's starting value: the linear solution of the slider's friction law where both of its
+    parameters are fitted (:mod:`~vllsa_gym.sysid.start`) and inside the search range, else the default."""
+    start = dict(defaults)
+    if all(n in names for n in FRICTION_LAW):
+        solved = friction_start(runs, plant) or {}
+        start.update({n: v for n, v in solved.items() if _low(n, defaults[n]) < v < defaults[n] * BOUND_HIGH})
+    return start
+
+
+def _low(name: str, default: float) -> float:
+    return 0.0 if PARAMETERS[name].zero_valid else default * BOUND_LOW
+
+
+def _solve(params, residual_fn, sparsity):
+    """``mujoco.sysid.optimize`` (scipy) on ``residual_fn`` from ``params``, its dense Jacobian at the optimum."""
+    from mujoco import sysid
+
+    with contextlib.redirect_stdout(io.StringIO()):  # the scipy backend prints its iterations
+        opt, result = sysid.optimize(params, residual_fn, optimizer="scipy", verbose=False,
+                                     max_iters=MAX_EVALUATIONS, diff_step=DIFF_STEP, x_scale="jac",
+                                     ftol=TOLERANCE, xtol=TOLERANCE, gtol=TOLERANCE, jac_sparsity=sparsity)
+    jac = result.jac.toarray() if hasattr(result.jac, "toarray") else np.asarray(result.jac)
+    return opt, jac, int(getattr(result, "nfev", 0))
 
 
 def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) -> FitResult:
@@ -123,36 +210,53 @@ def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) ->
     if not hasattr(sysid, "optimize"):  # mujoco.sysid hides its missing optional dependencies
         raise ModuleNotFoundError("mujoco.sysid's optional dependencies are missing", name="mujoco_sysid")
     names = [check_name(n) for n in names]
-    model = LegPlant("inplace").model
-    defaults = {n: default_value(n, RobotParams(), model) for n in names}
-    fitted, intervals, evaluations = {}, {}, 0
+    plant = LegPlant("inplace")
+    defaults = {n: default_value(n, RobotParams(), plant.model) for n in names}
+    start = _start(runs, names, defaults, plant)
+    fitted, intervals, evaluations, rail = {}, {}, 0, None
     bar = tqdm(desc="sysid: replays", unit="replay", disable=not progress)
     for block in BLOCKS:
         mine = [n for n in names if block_of(n) == block]
         if not mine:
             continue
+        windows = _window_of_rows(runs, block)
+        n_rail = sum(len(d.windows) for d in runs) if block == "flight" else 0
         params = sysid.ParameterDict()
         for name in mine:
-            d = defaults[name]
-            params.add(sysid.Parameter(name, d, 0.0 if PARAMETERS[name].zero_valid else d * BOUND_LOW,
-                                       d * BOUND_HIGH))
+            params.add(sysid.Parameter(name, start[name], _low(name, defaults[name]),
+                                       defaults[name] * BOUND_HIGH))
+        if n_rail:
+            params.add(sysid.Parameter(RAIL_VELOCITY, np.zeros(n_rail), -np.full(n_rail, RAIL_VELOCITY_BOUND),
+                                       np.full(n_rail, RAIL_VELOCITY_BOUND)))
+        sparsity = np.ones((len(windows), len(mine) + n_rail), dtype=bool)
+        if n_rail:  # a window's rail velocity moves only that window's rows
+            sparsity[:, len(mine):] = windows[:, None] == np.arange(n_rail)[None, :]
 
-        def residual_fn(x, pdict, block=block, mine=mine):
+        def residual_fn(x, pdict, block=block, mine=mine, n_rail=n_rail, rows=None):
             pdict.update_from_vector(np.asarray(x, dtype=float))
             bar.update(1)
             values = {**fitted, **{n: float(pdict[n].value[0]) for n in mine}}
-            return [residual(runs, PlantParams(values), block)], None, None
+            velocity = np.asarray(pdict[RAIL_VELOCITY].value, dtype=float) if n_rail else None
+            r = residual(_with_rail(runs, velocity), PlantParams(values), block)
+            return [r if rows is None else r[rows]], None, None
 
-        with contextlib.redirect_stdout(io.StringIO()):  # the scipy backend prints its iterations
-            opt, result = sysid.optimize(params, residual_fn, optimizer="scipy", verbose=False,
-                                         max_iters=MAX_EVALUATIONS, diff_step=DIFF_STEP, x_scale="jac",
-                                         ftol=TOLERANCE, xtol=TOLERANCE, gtol=TOLERANCE)
+        opt, jac, n_eval = _solve(params, residual_fn, sparsity)
+        keep = distinct_rows(residual_fn(opt.as_vector(), opt.copy())[0][0], jac)
+        if not keep.all():  # polish on the distinct rows, take the intervals there
+            opt, jac, more = _solve(opt, functools.partial(residual_fn, rows=keep), sparsity[keep])
+            n_eval += more
+        x = opt.as_vector()
+        final = residual_fn(x, opt.copy(), rows=keep)[0][0]
+        groups = _groups(block, windows, keep, n_rail)
+        half = half_intervals(final, jac, groups, CONFIDENCE)
         fitted.update({n: float(opt[n].value[0]) for n in mine})
-        final = residual(runs, PlantParams(fitted), block)
-        _, half = sysid.calculate_intervals([final], np.asarray(result.jac), alpha=1.0 - CONFIDENCE)
-        intervals.update(zip(mine, np.asarray(half, dtype=float).tolist()))
-        evaluations += int(getattr(result, "nfev", 0))
+        intervals.update(zip(mine, half[:len(mine)].tolist()))
+        if n_rail:
+            rail = np.asarray(opt[RAIL_VELOCITY].value, dtype=float)
+        evaluations += n_eval
     bar.close()
+    runs = _with_rail(runs, rail)
     return FitResult(names, np.array([defaults[n] for n in names]), np.array([fitted[n] for n in names]),
-                     np.array([intervals[n] for n in names]), rms_per_signal(runs, None),
-                     rms_per_signal(runs, PlantParams(fitted)), [d.run.path for d in runs], evaluations)
+                     np.array([intervals[n] for n in names]), rms_per_signal(_with_rail(runs, None), None),
+                     rms_per_signal(runs, PlantParams(fitted)), [d.run.path for d in runs], evaluations,
+                     [list(d.rail_velocity) for d in runs])

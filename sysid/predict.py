@@ -13,8 +13,10 @@ replay stays on the log, each driven by the logged signals it depends on:
 * ``flight``: the rigid-body leg in MuJoCo (:class:`~vllsa_gym.envs.plant.LegPlant`) over windows of
   :data:`WINDOW_TICKS` ticks inside each flight (phases RETRACTION and EXTEND_BACK of the run's trace, less
   :data:`FLIGHT_MARGIN_TICKS` at each end), each restarted from the logged joint state with the foot clear
-  of the floor (the rail's height is not measured; in flight the joints do not depend on it) and the
-  spring's slider at its logged position every tick: joint angles and rates (damping, friction, masses).
+  of the floor (the rail's height is not measured; in flight the joints do not depend on it), the rail
+  moving at the window's :attr:`RunData.rail_velocity` (not measured either, but the rail's damping couples
+  it into the joints: the fit estimates it per window) and the spring's slider at its logged position every
+  tick: joint angles and rates (damping, friction, masses).
 
 :func:`predict` fills a run's (n, 8) array of :data:`~vllsa_gym.sysid.deploy_log.SIGNALS` with each block's
 prediction and NaN where no block predicts (row 0, the joint signals outside the flight windows).
@@ -64,6 +66,9 @@ class RunData:
     windows: tuple[tuple[int, int], ...]
     """(first, end) tick of each flight window: the replay starts from the answer of ``first`` and predicts
     ``first + 1`` to ``end − 1``."""
+    rail_velocity: tuple[float, ...] = ()
+    """The rail's upward velocity at the start of each window [m/s] (a nuisance value the fit estimates;
+    empty: 0 in every window)."""
     predicted: dict = field(default_factory=dict)
     """Block name -> (n, its signals) bool array of the ticks it predicts with the default plant (the fit's
     residual keeps these whatever the parameters)."""
@@ -153,9 +158,11 @@ def _slider(data: RunData, plant: LegPlant, out: np.ndarray) -> None:
 def _flight(data: RunData, plant: LegPlant, out: np.ndarray) -> None:
     run, cols = data.run, [_COL[name] for name in BLOCKS["flight"]]
     s, x_col, enabled = run.signals, _COL["slider_x"], _enabled(run)
-    for first, end in data.windows:
+    rail = data.rail_velocity or (0.0,) * len(data.windows)
+    for (first, end), rail_velocity in zip(data.windows, rail):
         h, k, dh, dk = s[first, cols]
-        plant.place(float(s[first, x_col]), float(h), float(k), float(dh), float(dk), FLIGHT_LIFT)
+        plant.place(float(s[first, x_col]), float(h), float(k), float(dh), float(dk), FLIGHT_LIFT,
+                    float(rail_velocity))
         for tick in range(first + 1, end):
             x = float(s[tick, x_col])
             plant.slider.reset(x)  # the spring's slider where the log has it

@@ -152,10 +152,40 @@ def test_another_legs_log_ends_in_one_line(short_log, tmp_path):
     _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "is not this leg's")
 
 
+# -- intervals ------------------------------------------------------------------------------------------
+
+def test_repeated_and_uninformative_rows_count_once():
+    from vllsa_gym.sysid.intervals import distinct_rows
+
+    r = np.array([0.3, 0.3, 0.3, -0.1, 0.0])
+    jac = np.array([[1.0, 0.0], [1.0, 0.0], [1.0, 0.0], [2.0, 0.5], [0.0, 0.0]])
+    assert distinct_rows(r, jac).tolist() == [True, False, False, True, False]
+
+
+def test_cluster_robust_intervals_cover_a_line_with_correlated_errors_and_flag_an_unseen_column():
+    from vllsa_gym.sysid.intervals import half_intervals
+
+    rng = np.random.default_rng(0)
+    groups = np.repeat(np.arange(40), 25)  # 40 windows of 25 rows sharing one offset each
+    x = rng.uniform(-1.0, 1.0, groups.size)
+    jac = np.column_stack([x, np.ones_like(x), np.zeros_like(x)])  # the third column moves no row
+    covered, white_covered = 0, 0
+    for _ in range(200):
+        noise = rng.normal(0.0, 1.0, 40)[groups] + rng.normal(0.0, 0.1, groups.size)
+        y = 2.0 * x + 1.0 + noise
+        estimate = np.linalg.lstsq(jac[:, :2], y, rcond=None)[0]
+        r = jac[:, :2] @ estimate - y
+        half = half_intervals(r, jac, groups, 0.95)
+        assert np.isinf(half[2]) and np.isfinite(half[:2]).all()
+        covered += abs(estimate[1] - 1.0) <= half[1]
+        white_covered += abs(estimate[1] - 1.0) <= half_intervals(r, jac, np.arange(groups.size), 0.95)[1]
+    assert covered >= 0.9 * 200 and white_covered < 0.5 * 200, (covered, white_covered)
+
+
 # -- recovery of hidden parameters ------------------------------------------------------------------------
 
-RECOVERED = ("hip_motor.k_t", "knee_motor.R")
-"""The hidden values the fit puts inside its interval today (docs/sysid.md, "What the fit recovers")."""
+NOT_EXCITED = ("hip_motor.R",)
+"""Hidden values the log cannot show: the hip never reaches its torque-speed line in a hop."""
 
 
 @pytest.mark.slow
@@ -171,13 +201,10 @@ def test_fit_recovers_hidden_parameters_and_predicts_a_held_out_hop_better(tmp_p
     result = _run_cli(*map(str, fit_logs), "--out", str(out), "--no-progress")
     assert result.returncode == 0, result.stderr
     fitted = json.loads(out.read_text())["parameters"]
-    for name in RECOVERED:
-        entry = fitted[name]
-        assert entry["interval"] is not None and abs(entry["value"] - HIDDEN[name]) <= entry["interval"], (name, entry)
-    for name in ("hip_motor.k_t", "knee_motor.k_t", "knee_motor.R", "knee.damping",
-                 "slider.breakaway_per_stiffness"):
-        assert abs(fitted[name]["value"] / HIDDEN[name] - 1) < 0.02, (name, fitted[name])
-    assert fitted["hip_motor.R"]["interval"] is None  # the hip never reaches its torque-speed line in a hop
+    outside = {name: entry for name, entry in fitted.items() if name not in NOT_EXCITED and
+               not (entry["interval"] is not None and abs(entry["value"] - HIDDEN[name]) <= entry["interval"])}
+    assert not outside, outside
+    assert all(fitted[name]["interval"] is None for name in NOT_EXCITED), fitted  # reported as not determined
     data = load_run(held_out)
     from vllsa_gym.sysid.fit import FitResult
 
