@@ -32,6 +32,9 @@ JOINTS = ("hip", "knee")
 """The leg's actuated joints (MJCF joint names) whose dof constants are plant parameters (``JOINT.FIELD``)."""
 LINKS = ("hip", "thigh", "shank")
 """The leg's bodies (MJCF body names) whose mass is a plant parameter (``BODY.mass``)."""
+FRICTIONLOSS_SEARCH_MAX = 2.0
+"""Largest dry friction of a joint ``vllsa sysid`` searches [N·m] (the model's default is 0; an 8016 drive's
+6:1 reducer loses a few tenths of a newton-metre, under 6 % of its 35 N·m peak at 2 N·m)."""
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,9 @@ class PlantParameter:
     """What it is."""
     zero_valid: bool = False
     """Whether 0 is a valid value (else it must be > 0)."""
+    search_max: float | None = None
+    """Upper end of ``vllsa sysid``'s search range where the default is 0 (no multiple of it to search) [its
+    unit]; None: a range relative to the default."""
 
 
 PARAMETERS = MappingProxyType({
@@ -62,7 +68,8 @@ PARAMETERS = MappingProxyType({
     **{f"{joint}.damping": PlantParameter("N·m·s/rad", f"{joint} joint's viscous damping (MJCF dof_damping)",
                                           zero_valid=True) for joint in JOINTS},
     **{f"{joint}.frictionloss": PlantParameter("N·m", f"{joint} joint's dry friction (MJCF dof_frictionloss)",
-                                               zero_valid=True) for joint in JOINTS},
+                                               zero_valid=True, search_max=FRICTIONLOSS_SEARCH_MAX)
+       for joint in JOINTS},
     **{f"{body}.mass": PlantParameter("kg", f"{body} body's mass; its inertia scales with it (same density)")
        for body in LINKS},
 })

@@ -16,7 +16,7 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="FIT.json", help="the fit (plant_params= reads it)")
     p.add_argument("--params", default=None, metavar="NAME,...",
                    help="plant parameters to fit, comma-separated (default: both drives' k_t and R, both joints' "
-                        "damping, the slider's F_c0, mu, breakaway_per_stiffness)")
+                        "damping and frictionloss, the slider's F_c0, mu, breakaway_per_stiffness)")
     p.add_argument("--report", default=None, metavar="DIR", help="write report.md and one PNG per log here")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sysid)

@@ -16,6 +16,7 @@ one (the run's final safe commands, sent as it stopped) are not part of the run.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,11 +68,16 @@ class LoggedRun:
         return len(self.time)
 
 
+@functools.lru_cache(maxsize=1)
+def _resolution() -> tuple[float, ...]:
+    db = pr.load_database()
+    return tuple(db.get_message_by_name(m).get_signal_by_name(s).scale for m, s in
+                 (SIGNAL_SOURCES[name] for name in SIGNALS))
+
+
 def resolution() -> np.ndarray:
     """Each signal's DBC resolution (the scale of its raw value) [its unit], in :data:`SIGNALS` order."""
-    db = pr.load_database()
-    return np.array([db.get_message_by_name(m).get_signal_by_name(s).scale for m, s in
-                     (SIGNAL_SOURCES[name] for name in SIGNALS)], dtype=float)
+    return np.array(_resolution(), dtype=float)
 
 
 def frame_file(path: str | Path) -> Path:

@@ -31,9 +31,10 @@ from vllsa_gym.sysid.predict import BLOCKS, RunData, predict
 from vllsa_gym.sysid.start import FRICTION_LAW, friction_start
 
 DEFAULT_PARAMETERS = ("hip_motor.k_t", "knee_motor.k_t", "hip_motor.R", "knee_motor.R", "hip.damping",
-                      "knee.damping", "slider.F_c0", "slider.mu", "slider.breakaway_per_stiffness")
-"""What ``vllsa sysid`` fits without ``--params``: the drives' constants, the joints' damping, the slider's
-friction law."""
+                      "knee.damping", "hip.frictionloss", "knee.frictionloss", "slider.F_c0", "slider.mu",
+                      "slider.breakaway_per_stiffness")
+"""What ``vllsa sysid`` fits without ``--params``: the drives' constants, the joints' damping and dry
+friction, the slider's friction law."""
 BOUND_LOW, BOUND_HIGH = 0.1, 10.0
 """A parameter's search range as multiples of its default [-]."""
 CONFIDENCE = 0.95
@@ -175,16 +176,24 @@ def _groups(block: str, windows: np.ndarray, keep: np.ndarray, n_rail: int) -> n
 
 def _start(runs: list[RunData], names: list[str], defaults: dict, plant) -> dict[str, float]:
     """Each parameter's starting value: the linear solution of the slider's friction law where both of its
-    parameters are fitted (:mod:`~vllsa_gym.sysid.start`) and inside the search range, else the default."""
-    start = dict(defaults)
+    parameters are fitted (:mod:`~vllsa_gym.sysid.start`) and inside the search range, else that of
+    :func:`_search_range`."""
+    ranges = {n: _search_range(n, v) for n, v in defaults.items()}
+    start = {n: r[0] for n, r in ranges.items()}
     if all(n in names for n in FRICTION_LAW):
         solved = friction_start(runs, plant) or {}
-        start.update({n: v for n, v in solved.items() if _low(n, defaults[n]) < v < defaults[n] * BOUND_HIGH})
+        start.update({n: v for n, v in solved.items() if ranges[n][1] < v < ranges[n][2]})
     return start
 
 
-def _low(name: str, default: float) -> float:
-    return 0.0 if PARAMETERS[name].zero_valid else default * BOUND_LOW
+def _search_range(name: str, default: float) -> tuple[float, float, float]:
+    """(start, low, high) of parameter ``name`` with ``default``: [:data:`BOUND_LOW`, :data:`BOUND_HIGH`] ×
+    the default (from 0 where 0 is valid), started at the default; where the default is 0, [0, its
+    ``search_max``] started at :data:`BOUND_LOW` × that."""
+    spec = PARAMETERS[name]
+    if default == 0.0:
+        return spec.search_max * BOUND_LOW, 0.0, spec.search_max
+    return default, 0.0 if spec.zero_valid else default * BOUND_LOW, default * BOUND_HIGH
 
 
 def _solve(params, residual_fn, sparsity):
@@ -223,8 +232,8 @@ def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) ->
         n_rail = sum(len(d.windows) for d in runs) if block == "flight" else 0
         params = sysid.ParameterDict()
         for name in mine:
-            params.add(sysid.Parameter(name, start[name], _low(name, defaults[name]),
-                                       defaults[name] * BOUND_HIGH))
+            _, low, high = _search_range(name, defaults[name])
+            params.add(sysid.Parameter(name, start[name], low, high))
         if n_rail:
             params.add(sysid.Parameter(RAIL_VELOCITY, np.zeros(n_rail), -np.full(n_rail, RAIL_VELOCITY_BOUND),
                                        np.full(n_rail, RAIL_VELOCITY_BOUND)))
@@ -255,8 +264,8 @@ def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) ->
             rail = np.asarray(opt[RAIL_VELOCITY].value, dtype=float)
         evaluations += n_eval
     bar.close()
-    runs = _with_rail(runs, rail)
+    after = _with_rail(runs, rail)
     return FitResult(names, np.array([defaults[n] for n in names]), np.array([fitted[n] for n in names]),
-                     np.array([intervals[n] for n in names]), rms_per_signal(_with_rail(runs, None), None),
-                     rms_per_signal(runs, PlantParams(fitted)), [d.run.path for d in runs], evaluations,
-                     [list(d.rail_velocity) for d in runs])
+                     np.array([intervals[n] for n in names]), rms_per_signal(runs, None),
+                     rms_per_signal(after, PlantParams(fitted)), [d.run.path for d in runs], evaluations,
+                     [list(d.rail_velocity) for d in after])

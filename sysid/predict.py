@@ -9,7 +9,9 @@ replay stays on the log, each driven by the logged signals it depends on:
   the tick starts from (the previous answer's), zero while not enabled (:class:`~vllsa_gym.joint_motor.JointMotor`:
   k_t and, through the torque-speed line at high speed, R);
 * ``slider``: the slider drive over the whole run (:class:`~vllsa_gym.slider.SliderDrive`), its spring load
-  from the logged knee angle: position and stiffness-motor current (its friction law, the lever arms);
+  from the logged knee angle, restarted from the logged position whenever it rests (a move's replayed
+  stop, within the drive's tolerance of its target, would otherwise carry into the next move): position
+  and stiffness-motor current (its friction law, the lever arms);
 * ``flight``: the rigid-body leg in MuJoCo (:class:`~vllsa_gym.envs.plant.LegPlant`) over windows of
   :data:`WINDOW_TICKS` ticks inside each flight (phases RETRACTION and EXTEND_BACK of the run's trace, less
   :data:`FLIGHT_MARGIN_TICKS` at each end), each restarted from the logged joint state with the foot clear
@@ -149,6 +151,8 @@ def _slider(data: RunData, plant: LegPlant, out: np.ndarray) -> None:
     q = np.clip((run.signals[:, _COL["theta_K"]] - plant.theta0) / plant.ratio, 0.0, plant.q_max)
     enabled = _enabled(run)
     for k in range(1, run.ticks):
+        if drive.state.direction == 0.0:  # at rest: restart from the logged position
+            drive.reset(float(run.signals[k - 1, x_col]))
         x = float(drive.state.x)
         drive.step(TICK_PERIOD_S, float(run.commands[k, 2]) if enabled[k] else x, float(q[k - 1]))
         out[k, x_col] = float(drive.state.x)

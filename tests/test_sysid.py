@@ -23,14 +23,20 @@ from vllsa_gym.params import RobotParams
 
 HIDDEN = {"hip_motor.k_t": 2.24, "knee_motor.k_t": 3.64, "hip_motor.R": 0.77, "knee_motor.R": 0.385,
           "hip.damping": 0.014, "knee.damping": 0.0065, "slider.F_c0": 92.8, "slider.mu": 3.68,
-          "slider.breakaway_per_stiffness": 7.42}
+          "slider.breakaway_per_stiffness": 7.42, "hip.frictionloss": 0.12, "knee.frictionloss": 0.08}
 """The leg's hidden values: each 20-50 % off the default (k_t −20/+30 %, R +40/−30 %, damping +40/−35 %, the
-slider's friction +35/−30/+30 %)."""
+slider's friction +35/−30/+30 %), and dry friction in the joints (the model's default: none)."""
+FIT_LOG_TIME = 8.0
+"""Length of the fitted run [s]: four hops, eight slider moves (three moves, of a 3 s run, are too few
+groups to bound the slider's three friction parameters: docs/sysid.md)."""
+
+MAX_HOPS = 8
+"""Hops after which a logged run ends (its ``max_time`` ends it first)."""
 
 
 def deploy_log(folder, plant_params=None, max_time=3.0, faults=()):
-    """A vllsa deploy run of the VS policy (two hops) on the simulated leg: frames.asc and trace.csv in
-    ``folder``."""
+    """A vllsa deploy run of the VS policy (a hop each 2 s of ``max_time``) on the simulated leg: frames.asc
+    and trace.csv in ``folder``."""
     from vllsa_gym.deploy.bus import open_bus
     from vllsa_gym.deploy.logs import FrameLog, TraceLog
     from vllsa_gym.deploy.policies import load_policy
@@ -44,7 +50,7 @@ def deploy_log(folder, plant_params=None, max_time=3.0, faults=()):
     ctl, leg = open_bus("virtual", channel), open_bus("virtual", channel)
     try:
         sim = SimLeg(leg, "lockstep", faults=faults, plant_params=plant_params)
-        config = RuntimeConfig(n_hops=3, max_time=max_time, listen_time=0.0, session_id=7,
+        config = RuntimeConfig(n_hops=MAX_HOPS, max_time=max_time, listen_time=0.0, session_id=7,
                                limits=SafetyLimits(angle_margin=math.radians(5.0)))
         DeployRuntime(ctl, load_policy("vs"), SteppedClock(sim.poll), config, FrameLog(folder / "frames.asc"),
                       TraceLog(folder / "trace.csv")).run()
@@ -195,7 +201,7 @@ def test_fit_recovers_hidden_parameters_and_predicts_a_held_out_hop_better(tmp_p
 
     hidden = tmp_path / "hidden.json"  # the sim-leg reads it; the fitter only gets the log folders
     hidden.write_text(json.dumps({"parameters": HIDDEN}))
-    fit_logs = [deploy_log(tmp_path / "fit0", str(hidden))]
+    fit_logs = [deploy_log(tmp_path / "fit0", str(hidden), max_time=FIT_LOG_TIME)]
     held_out = deploy_log(tmp_path / "held_out", str(hidden), max_time=2.0)
     out = tmp_path / "fit.json"
     result = _run_cli(*map(str, fit_logs), "--out", str(out), "--no-progress")
