@@ -126,9 +126,10 @@ def _plan(req: TrainRequest) -> dict:
         config = rf.read_json(run / rf.CONFIG)
         config.setdefault("hyperparam_overrides", {})  # runs from before sweeps
         asks = (("env_id", req.env_id), ("algo", req.algo), ("env_kwargs", env_kwargs),
-                ("hyperparam_overrides", dict(req.hyperparams)))
+                ("hyperparam_overrides", dict(req.hyperparams)),
+                ("plant_params", _plant_params_entry(env_kwargs).get("plant_params")))  # the fit file unchanged
         for key, asked in asks:
-            if config[key] != asked:
+            if config.get(key) != asked:
                 raise AgentConfigError(f"--resume: run {run} has {key}={config[key]!r}, this command asks "
                                        f"{asked!r}; valid: the same values, or a new --name")
         if req.timesteps is not None:
@@ -151,7 +152,18 @@ def _plan(req: TrainRequest) -> dict:
         "eval_episodes": int(req.eval_episodes),
         "checkpoint_freq": int(req.checkpoint_freq or max(timesteps // CHECKPOINTS_PER_RUN, 1)),
         "segments": [],
+        **_plant_params_entry(env_kwargs),
     }
+
+
+def _plant_params_entry(env_kwargs: dict) -> dict:
+    """``{"plant_params": ...}``, the fit the env's plant runs (its values, file and SHA-256 when it is a
+    file: :func:`~vllsa_gym.envs.plant_params.plant_params_record`) as it was when the run started, or {}
+    for the default plant."""
+    from vllsa_gym.envs.plant_params import plant_params_record
+
+    record = plant_params_record(env_kwargs.get("plant_params"))
+    return {} if record is None else {"plant_params": record}
 
 
 VEC_ENVS = ("auto", "native", "dummy", "subproc")
@@ -318,7 +330,8 @@ def _card(config: dict, steps: int, evaluation: dict) -> dict:
 
     trained = sum(s["to"] - s["from"] for s in config["segments"])
     wall_total = sum(s["wall_s"] for s in config["segments"])
-    card = {k: config[k] for k in ("name", "env_id", "env_kwargs", "algo", "seed", "n_envs", "hyperparams")}
+    card = {k: config[k] for k in ("name", "env_id", "env_kwargs", "algo", "seed", "n_envs", "hyperparams")
+            + (("plant_params",) if "plant_params" in config else ())}
     card.update({
         "hyperparam_overrides": config.get("hyperparam_overrides", {}), "vec_env": config.get("vec_env"),
         "timesteps": steps, "wall_time_s": wall_total,

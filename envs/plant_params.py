@@ -15,6 +15,7 @@ Every value is in SI units (:data:`PARAMETERS` lists them).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field, replace
@@ -151,6 +152,10 @@ class PlantParams:
         checked = {name: check_value(name, value) for name, value in dict(self.values).items()}
         object.__setattr__(self, "values", MappingProxyType(checked))
 
+    def __reduce__(self):
+        """Pickled and copied as its plain values (a vector env copies its first env; subprocesses pickle)."""
+        return PlantParams, (dict(self.values), self.source)
+
     def robot(self, base: RobotParams) -> RobotParams:
         """``base`` with this set's :class:`~vllsa_gym.params.RobotParams` fields applied."""
         groups = {}
@@ -205,6 +210,22 @@ def load_plant_params(value) -> PlantParams | None:
         raise PlantParamsError(f"plant_params file {str(path)!r} holds {type(data).__name__}; valid: "
                                '{"parameters": {NAME: VALUE, ...}}')
     return PlantParams(_values(data.get("parameters", data), str(path)), str(path))
+
+
+def plant_params_record(value) -> dict | None:
+    """What a model card keeps of a ``plant_params=`` value so that it stands alone: the values it sets and,
+    for a file, its path and the SHA-256 of its bytes; None for None (the default plant).
+
+    Raises:
+        PlantParamsError: as :func:`load_plant_params`.
+    """
+    params = load_plant_params(value)
+    if params is None:
+        return None
+    record = {"parameters": dict(params.values)}
+    if isinstance(value, (str, Path)):
+        record.update(file=str(value), sha256=hashlib.sha256(Path(value).read_bytes()).hexdigest())
+    return record
 
 
 def _values(entries, where: str) -> dict:

@@ -85,6 +85,22 @@ def test_run_writes_model_card_checkpoints_and_curves(ppo_run):
     assert (ppo_run / "learning_curve.png").stat().st_size > 0
 
 
+def test_the_card_of_an_agent_trained_on_a_fit_records_the_fit(hp_dir, tmp_path):
+    fit = tmp_path / "fit.json"  # as vllsa sysid writes it
+    fit.write_text(json.dumps({"parameters": {"knee_motor.k_t": {"value": 3.64, "interval": 4e-4},
+                                              "knee.frictionloss": {"value": 0.08, "interval": 6e-4}}}))
+    kwargs = dict(name="fitted", timesteps=64, n_envs=2, eval_freq=64, checkpoint_freq=64,
+                  env_kwargs={**SHORT, "plant_params": str(fit)})
+    run = train(request(hp_dir, tmp_path, **kwargs))
+    card = json.loads((run / rf.CARD).read_text())
+    assert card["env_kwargs"]["plant_params"] == str(fit)
+    assert card["plant_params"] == {"parameters": {"knee_motor.k_t": 3.64, "knee.frictionloss": 0.08},
+                                    "file": str(fit), "sha256": hashlib.sha256(fit.read_bytes()).hexdigest()}
+    fit.write_text(json.dumps({"parameters": {"knee_motor.k_t": 3.0}}))  # another fit under the same name
+    with pytest.raises(AgentConfigError, match="plant_params"):
+        train(request(hp_dir, tmp_path, resume=True, **kwargs))
+
+
 @pytest.mark.slow
 def test_several_envs_train_on_the_native_vector_env(hp_dir, tmp_path, monkeypatch):
     from vllsa_gym.agents import native_vec_env

@@ -89,6 +89,18 @@ def test_env_uses_plant_params_for_the_plant_only(tmp_path):
     env.close()
 
 
+def test_vector_env_gives_every_row_the_plant_params():
+    import copy
+    import pickle
+
+    params = PlantParams({"knee_motor.k_t": 3.64, "knee.frictionloss": 0.08}, "fit.json")
+    assert pickle.loads(pickle.dumps(params)) == params and copy.deepcopy(params) == params
+    env = gym.make_vec("vllsa_gym/InPlaceHop-v0", num_envs=2, plant_params=params)
+    for plant in env.get_attr("plant"):
+        assert plant.params.knee_motor.k_t == 3.64 and plant.model.dof_frictionloss[plant.idx.knee_qvel] == 0.08
+    env.close()
+
+
 @pytest.mark.parametrize("value, fragment", [
     ({"knee.dampin": 0.1}, "'knee.dampin' is not known; valid: hip_motor.k_t"),
     ({"knee_motor.k_t": -1.0}, "knee_motor.k_t = -1.0 is not valid; valid: a finite number > 0"),
@@ -118,13 +130,17 @@ def test_log_is_read_tick_by_tick_and_the_default_plant_predicts_it(short_log):
     assert wrong["current_knee"] > 20 * rms["current_knee"]
 
 
-def _run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "vllsa_gym.cli", "sysid", *args], capture_output=True, text=True,
+def _vllsa(*args):
+    return subprocess.run([sys.executable, "-m", "vllsa_gym.cli", *args], capture_output=True, text=True,
                           timeout=120)
 
 
+def _run_cli(*args):
+    return _vllsa("sysid", *args)
+
+
 def _one_line(result, fragment):
-    assert result.returncode == 2, result.stdout
+    assert result.returncode != 0, result.stdout
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
     assert fragment in lines[0], lines[0]
@@ -156,6 +172,21 @@ def test_another_legs_log_ends_in_one_line(short_log, tmp_path):
             writer.on_message_received(msg)
     (folder / "trace.csv").write_text((short_log / "trace.csv").read_text())
     _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "is not this leg's")
+
+
+def test_bench_runs_the_plant_of_a_fit_file_and_a_missing_one_is_one_line(tmp_path):
+    fit = tmp_path / "fit.json"
+    fit.write_text(json.dumps({"parameters": {n: {"value": v, "interval": None} for n, v in HIDDEN.items()}}))
+    bench = ("bench", "--env", "vllsa_gym/InPlaceHop-v0", "--policy", "cHS", "--episodes", "1", "--no-zoo",
+             "--no-progress")
+    lifts = {}
+    for name, extra in (("default", ()), ("fit", ("--env-kwarg", f"plant_params={fit}"))):
+        result = _vllsa(*bench, "--out", str(tmp_path / name), *extra)
+        assert result.returncode == 0, result.stderr
+        lifts[name] = json.loads((tmp_path / name / "episodes.jsonl").read_text().splitlines()[0])["lift"]
+    assert lifts["fit"] != lifts["default"], lifts
+    missing = _vllsa(*bench, "--out", str(tmp_path / "bad"), "--env-kwarg", f"plant_params={tmp_path / 'no.json'}")
+    _one_line(missing, "does not exist")
 
 
 # -- intervals ------------------------------------------------------------------------------------------
