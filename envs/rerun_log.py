@@ -195,7 +195,7 @@ def log_record(stream, record: RolloutRecord, root: str = DEFAULT_ROOT) -> Logge
 
 
 def log_series(stream, root: str, columns: Mapping[str, np.ndarray], *, ticks: np.ndarray | None = None,
-               time_column: str = TIME_COLUMN, time_timeline: str = TIME_TIMELINE) -> Logged:
+               time_column: str = TIME_COLUMN, time_timeline: str = TIME_TIMELINE, legend: str = "") -> Logged:
     """Log per-tick ``columns`` (any of :data:`SERIES`, plus ``phase``) as time series under ``root``.
 
     Args:
@@ -204,6 +204,8 @@ def log_series(stream, root: str, columns: Mapping[str, np.ndarray], *, ticks: n
         ticks: control tick of each row (default: ``columns["tick"]`` if present, else none).
         time_column: name of the time column (``"t"`` in sim records, ``"time"`` in the robot's trace).
         time_timeline: timeline the time goes on.
+        legend: appended to each series' legend label (e.g. " (fitted model)", where several sources share
+            one plot).
     """
     rr = rerun()
     if time_column not in columns:
@@ -220,7 +222,7 @@ def log_series(stream, root: str, columns: Mapping[str, np.ndarray], *, ticks: n
         if name not in cols:
             continue
         path = f"{root}/plots/{group}/{name}"
-        stream.log(path, rr.SeriesLines(names=label), static=True)
+        stream.log(path, rr.SeriesLines(names=label + legend), static=True)
         stream.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=np.asarray(cols[name], dtype=float)))
         if group not in logged.groups:
             logged.groups.append(group)

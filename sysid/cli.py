@@ -18,6 +18,9 @@ def add_parsers(subparsers: argparse._SubParsersAction) -> None:
                    help="plant parameters to fit, comma-separated (default: both drives' k_t and R, both joints' "
                         "damping and frictionloss, the slider's F_c0, mu, breakaway_per_stiffness)")
     p.add_argument("--report", default=None, metavar="DIR", help="write report.md and one PNG per log here")
+    p.add_argument("--rerun", default=None, metavar="FILE.rrd",
+                   help="write a rerun recording of each log's signals beside the default and the fitted model's "
+                        "(needs vllsa-gym[viz])")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sysid)
 
@@ -55,5 +58,9 @@ def _cmd_sysid(args: argparse.Namespace) -> int:
         pngs = [plot_run(data, result, folder / f"log{k}.png") for k, data in enumerate(runs)]
         (folder / "report.md").write_text(table + "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in pngs) + "\n",
                                           encoding="utf-8")
+    if args.rerun is not None:
+        from vllsa_gym.sysid.recording import write_recording
+
+        print(f"recording written to {write_recording(runs, result, args.rerun)}")
     print(f"fit written to {out}")
     return 0

@@ -8,10 +8,12 @@ the suite's own message naming that install. Any other import error still fails.
 ``scripts/test.sh`` does, nothing is skipped for this.
 """
 
+import math
 import re
 import shutil
 import subprocess
 import time
+import uuid
 
 import pytest
 
@@ -85,3 +87,39 @@ def pty_pair(tmp_path):
     yield a, b
     proc.terminate()
     proc.wait(timeout=10)
+
+
+MAX_HOPS = 8
+"""Hops after which a logged run ends (its ``max_time`` ends it first)."""
+
+
+def _deploy_log(folder, plant_params=None, max_time=3.0, faults=()):
+    """A vllsa deploy run of the VS policy (a hop each 2 s of ``max_time``) on the simulated leg: frames.asc
+    and trace.csv in ``folder``."""
+    from vllsa_gym.deploy.bus import open_bus
+    from vllsa_gym.deploy.logs import FrameLog, TraceLog
+    from vllsa_gym.deploy.policies import load_policy
+    from vllsa_gym.deploy.runtime import DeployRuntime, RuntimeConfig
+    from vllsa_gym.deploy.safety import SafetyLimits
+    from vllsa_gym.deploy.sim_leg import SimLeg
+    from vllsa_gym.deploy.timing import SteppedClock
+
+    folder.mkdir(parents=True, exist_ok=True)
+    channel = f"sysid-{uuid.uuid4()}"
+    ctl, leg = open_bus("virtual", channel), open_bus("virtual", channel)
+    try:
+        sim = SimLeg(leg, "lockstep", faults=faults, plant_params=plant_params)
+        config = RuntimeConfig(n_hops=MAX_HOPS, max_time=max_time, listen_time=0.0, session_id=7,
+                               limits=SafetyLimits(angle_margin=math.radians(5.0)))
+        DeployRuntime(ctl, load_policy("vs"), SteppedClock(sim.poll), config, FrameLog(folder / "frames.asc"),
+                      TraceLog(folder / "trace.csv")).run()
+    finally:
+        ctl.shutdown()
+        leg.shutdown()
+    return folder
+
+
+@pytest.fixture(scope="session")
+def deploy_log():
+    """:func:`_deploy_log`: writes a vllsa deploy log folder of the VS policy on the simulated leg."""
+    return _deploy_log

@@ -256,13 +256,27 @@ def test_installed_wheel_deploys_on_the_simulated_leg(installed, pty_pair, tmp_p
     assert (tmp_path / "run" / "trace.csv").is_file()
 
 
+@pytest.mark.slow
+def test_installed_wheel_fits_a_deploy_log_outside_the_repo(installed, deploy_log):
+    """``vllsa sysid`` of the wheel on a log that the repo's runtime writes (a log needs the runtime and the
+    simulated leg on one in-process bus, so no command line of the wheel writes one)."""
+    pytest.importorskip("mujoco.sysid")
+    python, bin_dir, work = installed
+    folder = work / "sysid"
+    deploy_log(folder / "log", max_time=0.6)
+    result = _vllsa(bin_dir, folder, "sysid", "log", "--out", "fit.json", "--params", "knee_motor.k_t",
+                    "--no-progress")
+    assert result.returncode == 0 and "Traceback" not in result.stderr, result.stdout + result.stderr
+    assert "knee_motor.k_t" in json.loads((folder / "fit.json").read_text())["parameters"]
+
+
 def test_no_console_script_is_left_out():
     """Every subcommand of ``vllsa`` is exercised by the installed-wheel tests above."""
     from vllsa_gym.cli import build_parser
 
     parser = build_parser()
     commands = set(parser._subparsers._group_actions[0].choices)
-    covered = {case[0] for _, cases in SUBCOMMANDS.values() for case in cases} | {"deploy", "sim-leg"}
+    covered = {case[0] for _, cases in SUBCOMMANDS.values() for case in cases} | {"deploy", "sim-leg", "sysid"}
     assert commands == covered, commands ^ covered
 
 

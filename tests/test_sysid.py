@@ -1,16 +1,15 @@
 """vllsa sysid: plant parameters, deploy logs read back, the fit's recovery of hidden parameters.
 
 Every log here is written by the real runtime (DeployRuntime) over a python-can ``virtual`` bus against
-the simulated leg (SimLeg), as agents.robot_check runs it; the fitter gets only the log folders.
+the simulated leg (SimLeg), as agents.robot_check runs it (the ``deploy_log`` fixture of conftest.py); the
+fitter gets only the log folders.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
-import uuid
 
 import gymnasium as gym
 import numpy as np
@@ -30,38 +29,8 @@ FIT_LOG_TIME = 8.0
 """Length of the fitted run [s]: four hops, eight slider moves (three moves, of a 3 s run, are too few
 groups to bound the slider's three friction parameters: docs/sysid.md)."""
 
-MAX_HOPS = 8
-"""Hops after which a logged run ends (its ``max_time`` ends it first)."""
-
-
-def deploy_log(folder, plant_params=None, max_time=3.0, faults=()):
-    """A vllsa deploy run of the VS policy (a hop each 2 s of ``max_time``) on the simulated leg: frames.asc
-    and trace.csv in ``folder``."""
-    from vllsa_gym.deploy.bus import open_bus
-    from vllsa_gym.deploy.logs import FrameLog, TraceLog
-    from vllsa_gym.deploy.policies import load_policy
-    from vllsa_gym.deploy.runtime import DeployRuntime, RuntimeConfig
-    from vllsa_gym.deploy.safety import SafetyLimits
-    from vllsa_gym.deploy.sim_leg import SimLeg
-    from vllsa_gym.deploy.timing import SteppedClock
-
-    folder.mkdir(parents=True, exist_ok=True)
-    channel = f"sysid-{uuid.uuid4()}"
-    ctl, leg = open_bus("virtual", channel), open_bus("virtual", channel)
-    try:
-        sim = SimLeg(leg, "lockstep", faults=faults, plant_params=plant_params)
-        config = RuntimeConfig(n_hops=MAX_HOPS, max_time=max_time, listen_time=0.0, session_id=7,
-                               limits=SafetyLimits(angle_margin=math.radians(5.0)))
-        DeployRuntime(ctl, load_policy("vs"), SteppedClock(sim.poll), config, FrameLog(folder / "frames.asc"),
-                      TraceLog(folder / "trace.csv")).run()
-    finally:
-        ctl.shutdown()
-        leg.shutdown()
-    return folder
-
-
 @pytest.fixture(scope="module")
-def short_log(tmp_path_factory):
+def short_log(tmp_path_factory, deploy_log):
     return deploy_log(tmp_path_factory.mktemp("short"), max_time=0.6)
 
 
@@ -155,7 +124,7 @@ def test_truncated_log_ends_in_one_line(short_log, tmp_path):
     _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "is truncated")
 
 
-def test_dropped_frame_ends_in_one_line(tmp_path):
+def test_dropped_frame_ends_in_one_line(tmp_path, deploy_log):
     folder = deploy_log(tmp_path / "drop", max_time=0.3, faults=["drop@200:1"])
     _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "(a dropped frame)")
 
@@ -187,6 +156,26 @@ def test_bench_runs_the_plant_of_a_fit_file_and_a_missing_one_is_one_line(tmp_pa
     assert lifts["fit"] != lifts["default"], lifts
     missing = _vllsa(*bench, "--out", str(tmp_path / "bad"), "--env-kwarg", f"plant_params={tmp_path / 'no.json'}")
     _one_line(missing, "does not exist")
+
+
+def test_fit_writes_the_report_and_a_rerun_recording_of_logged_beside_simulated(short_log, tmp_path):
+    from vllsa_gym.envs import rerun_log
+    from vllsa_gym.sysid.deploy_log import SIGNALS
+    from vllsa_gym.sysid.predict import load_run
+    from vllsa_gym.sysid.recording import SOURCES, log_root
+
+    out, rrd, report = tmp_path / "fit.json", tmp_path / "fit.rrd", tmp_path / "report"
+    result = _run_cli(str(short_log), "--out", str(out), "--params", "knee_motor.k_t,knee.damping", "--rerun",
+                      str(rrd), "--report", str(report), "--no-progress")
+    assert result.returncode == 0, result.stderr
+    assert "| `knee_motor.k_t` |" in (report / "report.md").read_text() and (report / "log0.png").stat().st_size
+    summary = rerun_log.read_recording(rrd)
+    assert {rerun_log.TIME_TIMELINE, rerun_log.TICK_TIMELINE} <= summary.timelines
+    ticks = load_run(short_log).run.ticks
+    for source in SOURCES:
+        for name in SIGNALS:
+            path = f"/{log_root(0)}/{source}/plots/{rerun_log.SERIES[name][0]}/{name}"
+            assert summary.samples.get(path) == ticks, (path, summary.samples.get(path))
 
 
 # -- intervals ------------------------------------------------------------------------------------------
@@ -226,7 +215,7 @@ NOT_EXCITED = ("hip_motor.R",)
 
 
 @pytest.mark.slow
-def test_fit_recovers_hidden_parameters_and_predicts_a_held_out_hop_better(tmp_path):
+def test_fit_recovers_hidden_parameters_and_predicts_a_held_out_hop_better(tmp_path, deploy_log):
     from vllsa_gym.sysid.predict import load_run
     from vllsa_gym.sysid.report import rms_steps
 

@@ -27,7 +27,7 @@ EXTRA_OF_MODULE = {
     "rerun": ("rerun-sdk", "viz"),
     "casadi": ("casadi", "optimal"),
     "ray": ("ray", "ray"),
-    "mujoco_sysid": ("mujoco[sysid]", "sysid"),  # mujoco.sysid without its optional dependencies (fit.py)
+    "mujoco_sysid": ("mujoco", "sysid"),  # mujoco.sysid without its optional dependencies (mujoco[sysid]; fit.py)
 }
 """Top-level import name -> (the distribution that provides it, the extra of ``pyproject.toml`` that lists it)."""
 
