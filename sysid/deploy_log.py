@@ -24,6 +24,7 @@ import numpy as np
 
 from vllsa_gym.deploy import protocol as pr
 from vllsa_gym.deploy.logs import FRAME_LOG_SUFFIXES
+from vllsa_gym.deploy.timing import TICK_PERIOD_S
 
 SIGNALS = ("theta_H", "theta_K", "dtheta_H", "dtheta_K", "slider_x", "current_hip", "current_knee", "current_slider")
 """The logged signals, in their column order: joint angles [rad], joint rates [rad/s], slider position [m],
@@ -66,6 +67,12 @@ class LoggedRun:
     def ticks(self) -> int:
         """Ticks in the run."""
         return len(self.time)
+
+    @property
+    def tick_time(self) -> np.ndarray:
+        """Time of each tick on the leg's clock, k·Δt with Δt = :data:`~vllsa_gym.deploy.timing.TICK_PERIOD_S`
+        [s] (the replay's clock; :attr:`time`, the send times, runs faster on a lockstep simulated leg)."""
+        return np.arange(self.ticks) * TICK_PERIOD_S
 
 
 @functools.lru_cache(maxsize=1)

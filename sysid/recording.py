@@ -6,10 +6,10 @@ Through the common logger (:func:`vllsa_gym.envs.rerun_log.log_series`), per log
     sysid/log<k>/default/plots/<group>/<signal>   the default plant's prediction (NaN: not predicted)
     sysid/log<k>/fitted/plots/<group>/<signal>    the fitted plant's
 
-on the timelines ``sim_time`` (run time [s]) and ``tick``; the blueprint puts the three sources of one plot
-group (joint angles, joint rates, slider position, currents) into one view, a tab per log. The
-predictions are those of the report's plots (:func:`~vllsa_gym.sysid.predict.predict`; the joints over
-the flight windows only, with the fitted rail velocities).
+on the timelines ``sim_time`` (the leg's clock, tick × 1 ms [s]) and ``tick``; the blueprint puts the
+three sources of one plot group (joint angles, joint rates, slider position, currents) into one view, a
+tab per log. The predictions are those of the report's plots (:func:`~vllsa_gym.sysid.predict.predict`;
+the joints over the flight windows only, with the fitted rail velocities).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def write_recording(runs: list[RunData], result: FitResult, path: str | Path) ->
         sources = {"logged": data.run.signals, "default": predict(data, None),
                    "fitted": predict(data, result.plant_params())}
         for source, values in sources.items():
-            columns = {"t": data.run.time, "tick": np.arange(data.run.ticks),
+            columns = {"t": data.run.tick_time, "tick": np.arange(data.run.ticks),
                        **{name: values[:, j] for j, name in enumerate(SIGNALS)}}
             rerun_log.log_series(stream, f"{log_root(k)}/{source}", columns, legend=SOURCES[source])
         views = [rrb.TimeSeriesView(origin=log_root(k), name=rerun_log.GROUPS[group],

@@ -31,7 +31,7 @@ def markdown(result: FitResult) -> str:
     level = f"{CONFIDENCE:.0%}"
     lines = [f"| parameter | unit | default | fitted | ± {level} |", "| --- | --- | ---: | ---: | ---: |"]
     for n, d, v, i in zip(result.names, result.default, result.value, result.interval):
-        lines.append(f"| `{n}` | {PARAMETERS[n].unit} | {d:.4g} | {v:.4g} | {_number(i)} |")
+        lines.append(f"| `{n}` | {PARAMETERS[n].unit} | {d:.4g} | {v:.6g} | {_number(i)} |")
     lines += ["", "| signal | unit | RMS residual before [steps] | after [steps] |", "| --- | --- | ---: | ---: |"]
     for name in SIGNALS:
         lines.append(f"| {name} | {UNITS[name]} | {result.rms_before[name]:.3g} | {result.rms_after[name]:.3g} |")
@@ -46,7 +46,7 @@ def plot_run(data: RunData, result: FitResult, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     default, fitted = predict(data, None), predict(data, result.plant_params())
-    t = data.run.time
+    t = data.run.tick_time
     fig, axes = plt.subplots(len(SIGNALS), 1, figsize=(10, 2.0 * len(SIGNALS)), sharex=True)
     for k, (ax, name) in enumerate(zip(axes, SIGNALS)):
         ax.plot(t, data.run.signals[:, k], color="black", lw=1.0, label="logged")
