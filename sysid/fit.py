@@ -48,6 +48,9 @@ TOLERANCE = 1e-10
 """Relative tolerance of the cost, the step and the gradient at which the optimiser stops [-]."""
 RAIL_VELOCITY = "rail_velocity"
 """The ``flight`` block's nuisance parameter: the rail's velocity at the start of each window [m/s]."""
+RANGE_END_TOLERANCE = 1e-6
+"""A fitted value this fraction of its search range or closer to an end lies on that end [-]: the optimum
+is outside the range, and an interval from the Jacobian there does not hold."""
 RAIL_VELOCITY_BOUND = 5.0
 """Its search range, ± [m/s] (a hop's take-off speed is under 3 m/s)."""
 
@@ -118,7 +121,13 @@ def errors(data: RunData, plant_params: PlantParams | None, blocks=tuple(BLOCKS)
 def rms_per_signal(runs: list[RunData], plant_params: PlantParams | None) -> dict[str, float]:
     """The RMS of :func:`errors` per signal over every run [steps]."""
     stacked = np.concatenate([errors(d, plant_params) for d in runs])
-    return {name: float(np.sqrt(np.nanmean(stacked[:, k] ** 2))) for k, name in enumerate(SIGNALS)}
+    return {name: _rms(stacked[:, k]) for k, name in enumerate(SIGNALS)}
+
+
+def _rms(values: np.ndarray) -> float:
+    """RMS of the finite ``values``; NaN where none is (a signal no block predicted)."""
+    finite = values[np.isfinite(values)]
+    return float(np.sqrt(np.mean(finite ** 2))) if finite.size else float("nan")
 
 
 def _with_rail(runs: list[RunData], rail_velocity: np.ndarray | None) -> list[RunData]:
@@ -174,11 +183,10 @@ def _groups(block: str, windows: np.ndarray, keep: np.ndarray, n_rail: int) -> n
     return n_rail + rows
 
 
-def _start(runs: list[RunData], names: list[str], defaults: dict, plant) -> dict[str, float]:
+def _start(runs: list[RunData], names: list[str], ranges: dict, plant) -> dict[str, float]:
     """Each parameter's starting value: the linear solution of the slider's friction law where both of its
     parameters are fitted (:mod:`~vllsa_gym.sysid.start`) and inside the search range, else that of
-    :func:`_search_range`."""
-    ranges = {n: _search_range(n, v) for n, v in defaults.items()}
+    ``ranges`` (:func:`_search_range`)."""
     start = {n: r[0] for n, r in ranges.items()}
     if all(n in names for n in FRICTION_LAW):
         solved = friction_start(runs, plant) or {}
@@ -208,9 +216,70 @@ def _solve(params, residual_fn, sparsity):
     return opt, jac, int(getattr(result, "nfev", 0))
 
 
+@dataclass
+class _BlockFit:
+    """One solve of a block: the fitted values and 95 % half-intervals of its free parameters, the rail
+    velocities (``flight``), the residual evaluations it took."""
+
+    values: dict[str, float]
+    half: dict[str, float]
+    rail: np.ndarray | None
+    evaluations: int
+
+
+def _fit_block(runs: list[RunData], block: str, free: list[str], start: dict, ranges: dict, fixed: dict,
+               bar) -> _BlockFit:
+    """Fit ``free`` (each from ``start`` within ``ranges``: (start, low, high)) to ``block``'s residual with
+    ``fixed`` the values of every other parameter named so far; polish on the distinct rows and take the
+    intervals there (module docstring). A value that ends on an end of its range gets an infinite interval."""
+    from mujoco import sysid
+
+    windows = _window_of_rows(runs, block)
+    n_rail = sum(len(d.windows) for d in runs) if block == "flight" else 0
+    params = sysid.ParameterDict()
+    for name in free:
+        params.add(sysid.Parameter(name, start[name], ranges[name][1], ranges[name][2]))
+    if n_rail:
+        params.add(sysid.Parameter(RAIL_VELOCITY, np.zeros(n_rail), -np.full(n_rail, RAIL_VELOCITY_BOUND),
+                                   np.full(n_rail, RAIL_VELOCITY_BOUND)))
+    sparsity = np.ones((len(windows), len(free) + n_rail), dtype=bool)
+    if n_rail:  # a window's rail velocity moves only that window's rows
+        sparsity[:, len(free):] = windows[:, None] == np.arange(n_rail)[None, :]
+
+    def residual_fn(x, pdict, rows=None):
+        pdict.update_from_vector(np.asarray(x, dtype=float))
+        bar.update(1)
+        values = {**fixed, **{n: float(pdict[n].value[0]) for n in free}}
+        velocity = np.asarray(pdict[RAIL_VELOCITY].value, dtype=float) if n_rail else None
+        r = residual(_with_rail(runs, velocity), PlantParams(values), block)
+        return [r if rows is None else r[rows]], None, None
+
+    opt, jac, evaluations = _solve(params, residual_fn, sparsity)
+    values = {n: float(opt[n].value[0]) for n in free}
+    on_end = {n for n in free if _on_range_end(values[n], ranges[n])}
+    keep = distinct_rows(residual_fn(opt.as_vector(), opt.copy())[0][0], jac)
+    if not on_end and not keep.all():  # polish on the distinct rows, take the intervals there
+        opt, jac, more = _solve(opt, functools.partial(residual_fn, rows=keep), sparsity[keep])
+        values, evaluations = {n: float(opt[n].value[0]) for n in free}, evaluations + more
+    final = residual_fn(opt.as_vector(), opt.copy(), rows=keep)[0][0]
+    half = half_intervals(final, jac[keep] if on_end else jac, _groups(block, windows, keep, n_rail), CONFIDENCE)
+    rail = np.asarray(opt[RAIL_VELOCITY].value, dtype=float) if n_rail else None
+    return _BlockFit(values, {n: np.inf if n in on_end else float(h) for n, h in zip(free, half)}, rail,
+                     evaluations)
+
+
+def _on_range_end(value: float, search: tuple[float, float, float]) -> bool:
+    _, low, high = search
+    return min(value - low, high - value) <= RANGE_END_TOLERANCE * (high - low)
+
+
 def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) -> FitResult:
     """Fit ``names`` to ``runs`` (see the module docstring), block by block in :data:`BLOCKS`' order (each
-    with the values fitted before it); a tqdm bar counts the replays."""
+    with the values fitted before it); a tqdm bar counts the replays.
+
+    A parameter the logs do not determine (an infinite interval: :mod:`~vllsa_gym.sysid.intervals`, or a
+    value on an end of its search range, where the optimum lies outside it) keeps its default, and its
+    block is fitted again without it until every free parameter is determined."""
     from mujoco import sysid
     from tqdm import tqdm
 
@@ -221,48 +290,20 @@ def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) ->
     names = [check_name(n) for n in names]
     plant = LegPlant("inplace")
     defaults = {n: default_value(n, RobotParams(), plant.model) for n in names}
-    start = _start(runs, names, defaults, plant)
+    ranges = {n: _search_range(n, v) for n, v in defaults.items()}
+    start = _start(runs, names, ranges, plant)
     fitted, intervals, evaluations, rail = {}, {}, 0, None
     bar = tqdm(desc="sysid: replays", unit="replay", disable=not progress)
     for block in BLOCKS:
-        mine = [n for n in names if block_of(n) == block]
-        if not mine:
-            continue
-        windows = _window_of_rows(runs, block)
-        n_rail = sum(len(d.windows) for d in runs) if block == "flight" else 0
-        params = sysid.ParameterDict()
-        for name in mine:
-            _, low, high = _search_range(name, defaults[name])
-            params.add(sysid.Parameter(name, start[name], low, high))
-        if n_rail:
-            params.add(sysid.Parameter(RAIL_VELOCITY, np.zeros(n_rail), -np.full(n_rail, RAIL_VELOCITY_BOUND),
-                                       np.full(n_rail, RAIL_VELOCITY_BOUND)))
-        sparsity = np.ones((len(windows), len(mine) + n_rail), dtype=bool)
-        if n_rail:  # a window's rail velocity moves only that window's rows
-            sparsity[:, len(mine):] = windows[:, None] == np.arange(n_rail)[None, :]
-
-        def residual_fn(x, pdict, block=block, mine=mine, n_rail=n_rail, rows=None):
-            pdict.update_from_vector(np.asarray(x, dtype=float))
-            bar.update(1)
-            values = {**fitted, **{n: float(pdict[n].value[0]) for n in mine}}
-            velocity = np.asarray(pdict[RAIL_VELOCITY].value, dtype=float) if n_rail else None
-            r = residual(_with_rail(runs, velocity), PlantParams(values), block)
-            return [r if rows is None else r[rows]], None, None
-
-        opt, jac, n_eval = _solve(params, residual_fn, sparsity)
-        keep = distinct_rows(residual_fn(opt.as_vector(), opt.copy())[0][0], jac)
-        if not keep.all():  # polish on the distinct rows, take the intervals there
-            opt, jac, more = _solve(opt, functools.partial(residual_fn, rows=keep), sparsity[keep])
-            n_eval += more
-        x = opt.as_vector()
-        final = residual_fn(x, opt.copy(), rows=keep)[0][0]
-        groups = _groups(block, windows, keep, n_rail)
-        half = half_intervals(final, jac, groups, CONFIDENCE)
-        fitted.update({n: float(opt[n].value[0]) for n in mine})
-        intervals.update(zip(mine, half[:len(mine)].tolist()))
-        if n_rail:
-            rail = np.asarray(opt[RAIL_VELOCITY].value, dtype=float)
-        evaluations += n_eval
+        free = [n for n in names if block_of(n) == block]
+        while free:
+            solved = _fit_block(runs, block, free, start, ranges, fitted, bar)
+            evaluations += solved.evaluations
+            lost = [n for n in free if not np.isfinite(solved.half[n])]
+            fitted.update({n: defaults[n] if n in lost else solved.values[n] for n in free})
+            intervals.update(solved.half)
+            rail = solved.rail if solved.rail is not None else rail
+            free = [n for n in free if n not in lost] if lost else []
     bar.close()
     after = _with_rail(runs, rail)
     return FitResult(names, np.array([defaults[n] for n in names]), np.array([fitted[n] for n in names]),

@@ -18,9 +18,10 @@ At the optimum x̂ of Σ r_i(x)² with Jacobian J (rows J_i = ∂r_i/∂x), the 
 
 A parameter the rows do not determine (a direction of H with a numerically zero eigenvalue that moves it,
 ``mujoco.sysid.calculate_intervals``' test) gets an infinite interval: it is reported as not determined.
-So do all when there are no more groups than columns shared between groups (at the optimum the scores sum
-to zero, so G groups estimate at most G − 1 directions: three slider moves cannot bound three friction
-parameters); a column that moves the rows of one group only (a per-window nuisance value) does not count.
+So do all when there are no more groups than columns shared between groups, or one group (at the optimum
+the scores sum to zero, so G groups estimate at most G − 1 directions: three slider moves cannot bound
+three friction parameters), or no more rows than columns; a column that moves the rows of one group only
+(a per-window nuisance value) does not count.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ def half_intervals(r: np.ndarray, jac: np.ndarray, groups: np.ndarray, confidenc
     np.add.at(scores, group, j * r[:, None])
     n_groups = len(labels)
     shared = np.count_nonzero([len(np.unique(group[column != 0.0])) > 1 for column in j.T])
-    if n_groups <= shared:
+    if n_groups <= max(shared, 1) or n_rows <= n_cols:
         return half
     factor = n_groups / (n_groups - 1) * (n_rows - 1) / (n_rows - n_cols)
     bread = np.linalg.pinv(j.T @ j)

@@ -23,7 +23,7 @@ UNITS = {"theta_H": "rad", "theta_K": "rad", "dtheta_H": "rad/s", "dtheta_K": "r
 
 
 def _number(value: float) -> str:
-    return "∞ (not determined by the logs)" if not math.isfinite(value) else f"{value:.4g}"
+    return "∞ (not determined: the default kept)" if not math.isfinite(value) else f"{value:.4g}"
 
 
 def markdown(result: FitResult) -> str:

@@ -178,6 +178,16 @@ def test_fit_writes_the_report_and_a_rerun_recording_of_logged_beside_simulated(
             assert summary.samples.get(path) == ticks, (path, summary.samples.get(path))
 
 
+def test_parameters_the_log_does_not_determine_keep_their_defaults(short_log, tmp_path):
+    out = tmp_path / "fit.json"  # 0.6 s: the hip off its torque-speed line, the slider never moves
+    result = _run_cli(str(short_log), "--out", str(out), "--params", "hip_motor.R,slider.F_c0,slider.mu",
+                      "--no-progress")
+    assert result.returncode == 0, result.stderr
+    for name, entry in json.loads(out.read_text())["parameters"].items():
+        assert entry["interval"] is None and entry["value"] == entry["default"], (name, entry)
+    assert "∞ (not determined: the default kept)" in result.stdout
+
+
 # -- intervals ------------------------------------------------------------------------------------------
 
 def test_repeated_and_uninformative_rows_count_once():
