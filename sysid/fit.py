@@ -1,10 +1,10 @@
 """The least-squares fit of plant parameters to deploy logs, with confidence intervals.
 
 The decision variables are the chosen :data:`~vllsa_gym.envs.plant_params.PARAMETERS`, held in
-``mujoco.sysid``'s :class:`~mujoco.sysid.ParameterDict` (bounds [:data:`BOUND_LOW`, :data:`BOUND_HIGH`] ×
-the default, or from 0 for a parameter that may be 0), and in the ``flight`` block one nuisance value per
-flight window, the rail's velocity at its start (:data:`RAIL_VELOCITY`: not logged, but it moves the joints
-through the rail's damping; taken as 0 it biases the joints' damping). The residual is every predicted
+``mujoco.sysid``'s :class:`~mujoco.sysid.ParameterDict` (bounds: :func:`_search_range`), and in the
+``flight`` block one nuisance value per flight window, the rail's velocity at its start
+(:data:`RAIL_VELOCITY`: not logged, but it moves the joints through the rail's damping; taken as 0 it
+biases the joints' damping). The residual is every predicted
 signal of every log (:func:`~vllsa_gym.sysid.predict.predict`) less the logged one, over the signal's DBC
 resolution (so that each signal counts in its own quantisation steps). ``mujoco.sysid.optimize`` runs
 scipy's trust-region least squares on it, block by block (the plant is not a pure MuJoCo model: its spring,
@@ -46,11 +46,11 @@ DIFF_STEP = 1e-4
 clean; far above the float noise of a rollout)."""
 TOLERANCE = 1e-10
 """Relative tolerance of the cost, the step and the gradient at which the optimiser stops [-]."""
-RAIL_VELOCITY = "rail_velocity"
-"""The ``flight`` block's nuisance parameter: the rail's velocity at the start of each window [m/s]."""
 RANGE_END_TOLERANCE = 1e-6
 """A fitted value this fraction of its search range or closer to an end lies on that end [-]: the optimum
 is outside the range, and an interval from the Jacobian there does not hold."""
+RAIL_VELOCITY = "rail_velocity"
+"""The ``flight`` block's nuisance parameter: the rail's velocity at the start of each window [m/s]."""
 RAIL_VELOCITY_BOUND = 5.0
 """Its search range, ± [m/s] (a hop's take-off speed is under 3 m/s)."""
 
@@ -169,7 +169,7 @@ def _window_of_rows(runs: list[RunData], block: str) -> np.ndarray:
     return np.concatenate(labels)
 
 
-def _groups(block: str, windows: np.ndarray, keep: np.ndarray, n_rail: int) -> np.ndarray:
+def _groups(block: str, windows: np.ndarray, keep: np.ndarray) -> np.ndarray:
     """The group (:func:`~vllsa_gym.sysid.intervals.half_intervals`) of each kept residual row of ``block``:
     rows whose errors share a replayed state. ``flight``: its window (restarted from one logged state);
     ``slider``: its move, a run of consecutive rows that depend on the parameters (the replayed drive
@@ -178,9 +178,9 @@ def _groups(block: str, windows: np.ndarray, keep: np.ndarray, n_rail: int) -> n
     if block == "flight":
         return windows[keep]
     rows = np.flatnonzero(keep)
-    if block == "slider":
-        return n_rail + np.cumsum(np.diff(rows, prepend=-2) > len(BLOCKS[block]))
-    return n_rail + rows
+    if block == "slider":  # a tick without a row that depends on the parameters ends a move
+        return np.cumsum(np.diff(rows, prepend=rows[:1] - 1) > len(BLOCKS[block]))
+    return rows
 
 
 def _start(runs: list[RunData], names: list[str], ranges: dict, plant) -> dict[str, float]:
@@ -262,7 +262,7 @@ def _fit_block(runs: list[RunData], block: str, free: list[str], start: dict, ra
         opt, jac, more = _solve(opt, functools.partial(residual_fn, rows=keep), sparsity[keep])
         values, evaluations = {n: float(opt[n].value[0]) for n in free}, evaluations + more
     final = residual_fn(opt.as_vector(), opt.copy(), rows=keep)[0][0]
-    half = half_intervals(final, jac[keep] if on_end else jac, _groups(block, windows, keep, n_rail), CONFIDENCE)
+    half = half_intervals(final, jac[keep] if on_end else jac, _groups(block, windows, keep), CONFIDENCE)
     rail = np.asarray(opt[RAIL_VELOCITY].value, dtype=float) if n_rail else None
     return _BlockFit(values, {n: np.inf if n in on_end else float(h) for n, h in zip(free, half)}, rail,
                      evaluations)
