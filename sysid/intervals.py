@@ -7,14 +7,18 @@ At the optimum x̂ of Σ r_i(x)² with Jacobian J (rows J_i = ∂r_i/∂x), the 
   for 300 ticks logs one rounded current 300 times) share one rounding error, so they count once
   (:func:`distinct_rows`; the fit is polished on these rows before the intervals are taken);
 * from the cluster-robust ("sandwich") covariance over groups g of rows whose errors may be correlated (a
-  flight window restarted from one quantised state), with CR1's small-sample factor c:
+  flight window restarted from one quantised state), in its jackknife form CR3:
 
-      Σ_x = c · H⁻¹ (Σ_g s_g s_gᵀ) H⁻¹,  H = JᵀJ,  s_g = Σ_{i∈g} J_iᵀ r_i,
-      c = G/(G − 1) · (N − 1)/(N − P)
+      Σ_x = (G − 1)/G · H⁻¹ (Σ_g s_g s_gᵀ) H⁻¹,  H = JᵀJ,  s_g = J_gᵀ (I − H_gg)⁺ r_g,
+      H_gg = J_g H⁻¹ J_gᵀ
 
-  (G groups, N rows, P columns), and the half-width t_{G−1}(1 − α/2)·√Σ_x,jj. It holds whatever the
-  residual's variance and correlation within a group, so a model error that shows in the residual widens
-  the interval instead of being taken for sensor noise (σ² = SSR/(N − P) with H⁻¹ would assume white noise).
+  (G groups; (I − H_gg)⁺ r_g is group g's residual as the fit without it would leave it), and the
+  half-width t_{G−1}(1 − α/2)·√Σ_x,jj. It holds whatever the residual's variance and correlation within a
+  group, so a model error that shows in the residual widens the interval instead of being taken for
+  sensor noise (σ² = SSR/(N − P) with H⁻¹ would assume white noise); CR3 rather than CR1 because CR1 is
+  too narrow with few groups (a run's few slider moves). Columns that move the rows of one group only (a
+  window's nuisance value) are profiled out of that group's rows first (Frisch-Waugh-Lovell), so that
+  the fit without a group is defined; they get no interval (inf).
 
 A parameter the rows do not determine (a direction of H with a numerically zero eigenvalue that moves it,
 ``mujoco.sysid.calculate_intervals``' test) gets an infinite interval: it is reported as not determined.
@@ -42,7 +46,7 @@ def distinct_rows(r: np.ndarray, jac: np.ndarray) -> np.ndarray:
 
 def half_intervals(r: np.ndarray, jac: np.ndarray, groups: np.ndarray, confidence: float) -> np.ndarray:
     """Half-widths [the columns' units] of the ``confidence`` intervals of the module docstring; inf for a
-    column the rows do not determine.
+    column the rows do not determine and for one that moves the rows of a single group.
 
     Args:
         r: residual at the optimum, shape (N,).
@@ -59,17 +63,46 @@ def half_intervals(r: np.ndarray, jac: np.ndarray, groups: np.ndarray, confidenc
     half = np.full(jac.shape[1], np.inf)
     if not determined.any():
         return half
-    j = jac[:, determined]
-    n_rows, n_cols = j.shape
     labels, group = np.unique(groups, return_inverse=True)
-    scores = np.zeros((len(labels), n_cols))
-    np.add.at(scores, group, j * r[:, None])
     n_groups = len(labels)
-    shared = np.count_nonzero([len(np.unique(group[column != 0.0])) > 1 for column in j.T])
-    if n_groups <= max(shared, 1) or n_rows <= n_cols:
+    shared = determined & np.array([len(np.unique(group[column != 0.0])) > 1 for column in jac.T])
+    if n_groups <= max(np.count_nonzero(shared), 1) or len(r) <= np.count_nonzero(shared):
         return half
-    factor = n_groups / (n_groups - 1) * (n_rows - 1) / (n_rows - n_cols)
+    j = _without_local_columns(jac, shared, group, n_groups)
     bread = np.linalg.pinv(j.T @ j)
-    covariance = factor * bread @ (scores.T @ scores) @ bread
-    half[determined] = np.sqrt(np.diag(covariance)) * special.stdtrit(n_groups - 1, 1.0 - alpha / 2.0)
+    scores = _jackknife_scores(r, j, bread, group, n_groups)
+    covariance = (n_groups - 1) / n_groups * bread @ (scores.T @ scores) @ bread
+    half[shared] = np.sqrt(np.diag(covariance)) * special.stdtrit(n_groups - 1, 1.0 - alpha / 2.0)
     return half
+
+
+def _without_local_columns(jac: np.ndarray, shared: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
+    """The ``shared`` columns of ``jac`` with, in each group, their part along that group's local columns
+    (those that move its rows only: a window's nuisance value) taken out (Frisch-Waugh-Lovell: the shared
+    parameters' covariance with the local ones profiled out)."""
+    local = ~shared & np.any(jac != 0.0, axis=0)
+    j = jac[:, shared].copy()
+    if local.any():
+        for g in range(n_groups):
+            rows = group == g
+            lg = jac[np.ix_(rows, local)]
+            lg = lg[:, np.any(lg != 0.0, axis=0)]
+            if lg.size:
+                j[rows] -= lg @ np.linalg.lstsq(lg, j[rows], rcond=None)[0]
+    return j
+
+
+def _jackknife_scores(r: np.ndarray, j: np.ndarray, bread: np.ndarray, group: np.ndarray, n_groups: int):
+    """Each group's score J_gᵀ (I − H_gg)⁺ r_g, H_gg = J_g (JᵀJ)⁻¹ J_gᵀ its leverage: its residual as the
+    fit without the group would leave it (CR3), shape (G, P)."""
+    scores = np.zeros((n_groups, j.shape[1]))
+    singles = np.bincount(group, minlength=n_groups) == 1
+    one = singles[group]  # rows alone in their group: a scalar leverage each
+    leverage = np.einsum("ij,jk,ik->i", j[one], bread, j[one])
+    scores[group[one]] = j[one] * (r[one] / np.maximum(1.0 - leverage, np.finfo(float).eps))[:, None]
+    for g in np.flatnonzero(~singles):
+        rows = group == g
+        jg = j[rows]
+        inflated = np.linalg.pinv(np.eye(len(jg)) - jg @ bread @ jg.T) @ r[rows]
+        scores[g] = jg.T @ inflated
+    return scores

@@ -218,6 +218,25 @@ def test_cluster_robust_intervals_cover_a_line_with_correlated_errors_and_flag_a
     assert covered >= 0.9 * 200 and white_covered < 0.5 * 200, (covered, white_covered)
 
 
+def test_columns_local_to_one_group_are_profiled_out_and_get_no_interval():
+    from vllsa_gym.sysid.intervals import half_intervals
+
+    rng = np.random.default_rng(1)
+    groups = np.repeat(np.arange(30), 20)  # a nuisance offset per group, like a window's rail velocity
+    local = (groups[:, None] == np.arange(30)[None, :]).astype(float)
+    covered = 0
+    for _ in range(100):
+        x = rng.uniform(-1.0, 1.0, groups.size)
+        jac = np.column_stack([x, local])
+        y = 2.0 * x + rng.normal(0.0, 1.0, 30)[groups] + rng.uniform(0.05, 0.5, 30)[groups] * \
+            rng.normal(0.0, 1.0, groups.size)
+        estimate = np.linalg.lstsq(jac, y, rcond=None)[0]
+        half = half_intervals(jac @ estimate - y, jac, groups, 0.95)
+        assert np.isfinite(half[0]) and np.isinf(half[1:]).all()
+        covered += abs(estimate[0] - 2.0) <= half[0]
+    assert covered >= 90, covered
+
+
 # -- recovery of hidden parameters ------------------------------------------------------------------------
 
 NOT_EXCITED = ("hip_motor.R",)
