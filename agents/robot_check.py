@@ -28,7 +28,6 @@ from __future__ import annotations
 import importlib.util
 import math
 import tempfile
-import uuid
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -106,29 +105,16 @@ def bus_hop(loaded, out_dir: Path):
     """The runtime's hop over a ``virtual`` CAN bus in lockstep with the sim-leg: (ticks after the jump, phase)
     of each phase change read back from its trace CSV, the highest foot point the leg saw [m], and the
     runtime's :class:`~vllsa_gym.deploy.runtime.RunResult`.  The frame log and trace go to ``out_dir``."""
-    from vllsa_gym.deploy.bus import open_bus
-    from vllsa_gym.deploy.logs import FrameLog, TraceLog, read_trace
-    from vllsa_gym.deploy.runtime import DeployRuntime, RuntimeConfig
+    from vllsa_gym.deploy.logs import read_trace
+    from vllsa_gym.deploy.runtime import RuntimeConfig
     from vllsa_gym.deploy.safety import SafetyLimits
-    from vllsa_gym.deploy.sim_leg import SimLeg
-    from vllsa_gym.deploy.timing import SteppedClock
+    from vllsa_gym.deploy.sim_run import TRACE_NAME, run_on_sim_leg
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    channel = f"robot-check-{uuid.uuid4()}"
-    ctl_bus = open_bus("virtual", channel)
-    leg_bus = open_bus("virtual", channel)
-    try:
-        sim = SimLeg(leg_bus, "lockstep")
-        config = RuntimeConfig(listen_time=0.0, session_id=SESSION, fault_hold_time=0.01,
-                               limits=SafetyLimits(angle_margin=math.radians(ANGLE_MARGIN_DEG),
-                                                   enable_answers=ENABLE_ANSWERS))
-        trace = out_dir / "trace.csv"
-        runtime = DeployRuntime(ctl_bus, loaded, SteppedClock(sim.poll), config, FrameLog(out_dir / "frames.asc"),
-                                TraceLog(trace))
-        result = runtime.run()
-    finally:
-        ctl_bus.shutdown()
-        leg_bus.shutdown()
+    config = RuntimeConfig(listen_time=0.0, session_id=SESSION, fault_hold_time=0.01,
+                           limits=SafetyLimits(angle_margin=math.radians(ANGLE_MARGIN_DEG),
+                                               enable_answers=ENABLE_ANSWERS))
+    result, stats = run_on_sim_leg(loaded, config, out_dir)
+    trace = out_dir / TRACE_NAME
     changes, previous = [], None
     jump = result.jump_tick if result.jump_tick is not None else math.inf
     for row in read_trace(trace):
@@ -136,7 +122,7 @@ def bus_hop(loaded, out_dir: Path):
         if tick >= jump and row["phase"] != previous:
             changes.append((tick - result.jump_tick, row["phase"]))
         previous = row["phase"]
-    return changes, float(sim.stats.max_foot_height), result
+    return changes, float(stats.max_foot_height), result
 
 
 def compare_hops(name: str, env_changes, env_lift: float, bus_changes, bus_lift: float, result) -> RobotPathResult:

@@ -13,7 +13,6 @@ import re
 import shutil
 import subprocess
 import time
-import uuid
 
 import pytest
 
@@ -96,26 +95,14 @@ MAX_HOPS = 8
 def _deploy_log(folder, plant_params=None, max_time=3.0, faults=()):
     """A vllsa deploy run of the VS policy (a hop each 2 s of ``max_time``) on the simulated leg: frames.asc
     and trace.csv in ``folder``."""
-    from vllsa_gym.deploy.bus import open_bus
-    from vllsa_gym.deploy.logs import FrameLog, TraceLog
     from vllsa_gym.deploy.policies import load_policy
-    from vllsa_gym.deploy.runtime import DeployRuntime, RuntimeConfig
+    from vllsa_gym.deploy.runtime import RuntimeConfig
     from vllsa_gym.deploy.safety import SafetyLimits
-    from vllsa_gym.deploy.sim_leg import SimLeg
-    from vllsa_gym.deploy.timing import SteppedClock
+    from vllsa_gym.deploy.sim_run import run_on_sim_leg
 
-    folder.mkdir(parents=True, exist_ok=True)
-    channel = f"sysid-{uuid.uuid4()}"
-    ctl, leg = open_bus("virtual", channel), open_bus("virtual", channel)
-    try:
-        sim = SimLeg(leg, "lockstep", faults=faults, plant_params=plant_params)
-        config = RuntimeConfig(n_hops=MAX_HOPS, max_time=max_time, listen_time=0.0, session_id=7,
-                               limits=SafetyLimits(angle_margin=math.radians(5.0)))
-        DeployRuntime(ctl, load_policy("vs"), SteppedClock(sim.poll), config, FrameLog(folder / "frames.asc"),
-                      TraceLog(folder / "trace.csv")).run()
-    finally:
-        ctl.shutdown()
-        leg.shutdown()
+    config = RuntimeConfig(n_hops=MAX_HOPS, max_time=max_time, listen_time=0.0, session_id=7,
+                           limits=SafetyLimits(angle_margin=math.radians(5.0)))
+    run_on_sim_leg(load_policy("vs"), config, folder, plant_params, faults)
     return folder
 
 
