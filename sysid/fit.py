@@ -26,7 +26,7 @@ import numpy as np
 from vllsa_gym.envs.plant_params import PARAMETERS, PlantParams, check_name, default_value
 from vllsa_gym.params import RobotParams
 from vllsa_gym.sysid.deploy_log import SIGNALS, resolution
-from vllsa_gym.sysid.intervals import distinct_rows, half_intervals
+from vllsa_gym.sysid.intervals import distinct_rows, robust_intervals
 from vllsa_gym.sysid.predict import BLOCKS, RunData, predict
 from vllsa_gym.sysid.start import FRICTION_LAW, friction_start
 
@@ -72,6 +72,8 @@ class FitResult:
     evaluations: int = 0
     rail_velocity: list[list[float]] = field(default_factory=list)
     """Per log the fitted rail velocity at the start of each flight window [m/s] (the nuisance values)."""
+    correlation: dict[tuple[str, str], float] = field(default_factory=dict)
+    """Correlation of the estimates of each pair of determined parameters fitted in one block [-]."""
 
     def runs(self, runs: list[RunData]) -> list[RunData]:
         """``runs`` (the fitted logs, in order) with their fitted rail velocities."""
@@ -93,6 +95,7 @@ class FitResult:
             "residual_rms_steps": {"before": self.rms_before, "after": self.rms_after},
             "logs": self.logs,
             "rail_velocity_m_s": self.rail_velocity,
+            "correlation": [{"parameters": list(pair), "value": value} for pair, value in self.correlation.items()],
             "evaluations": self.evaluations,
         }
 
@@ -170,7 +173,7 @@ def _window_of_rows(runs: list[RunData], block: str) -> np.ndarray:
 
 
 def _groups(block: str, windows: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """The group (:func:`~vllsa_gym.sysid.intervals.half_intervals`) of each kept residual row of ``block``:
+    """The group (:func:`~vllsa_gym.sysid.intervals.robust_intervals`) of each kept residual row of ``block``:
     rows whose errors share a replayed state. ``flight``: its window (restarted from one logged state);
     ``slider``: its move, a run of consecutive rows that depend on the parameters (the replayed drive
     carries a timing error from breakaway to arrival, where the slider rests on its target again);
@@ -218,11 +221,13 @@ def _solve(params, residual_fn, sparsity):
 
 @dataclass
 class _BlockFit:
-    """One solve of a block: the fitted values and 95 % half-intervals of its free parameters, the rail
-    velocities (``flight``), the residual evaluations it took."""
+    """One solve of a block: the fitted values, 95 % half-intervals and correlations of its free parameters,
+    the rail velocities (``flight``), the residual evaluations it took."""
 
     values: dict[str, float]
     half: dict[str, float]
+    correlation: dict[tuple[str, str], float]
+    """Correlation of each pair of determined free parameters [-]."""
     rail: np.ndarray | None
     evaluations: int
 
@@ -262,10 +267,12 @@ def _fit_block(runs: list[RunData], block: str, free: list[str], start: dict, ra
         opt, jac, more = _solve(opt, functools.partial(residual_fn, rows=keep), sparsity[keep])
         values, evaluations = {n: float(opt[n].value[0]) for n in free}, evaluations + more
     final = residual_fn(opt.as_vector(), opt.copy(), rows=keep)[0][0]
-    half = half_intervals(final, jac[keep] if on_end else jac, _groups(block, windows, keep), CONFIDENCE)
+    found = robust_intervals(final, jac[keep] if on_end else jac, _groups(block, windows, keep), CONFIDENCE)
     rail = np.asarray(opt[RAIL_VELOCITY].value, dtype=float) if n_rail else None
-    return _BlockFit(values, {n: np.inf if n in on_end else float(h) for n, h in zip(free, half)}, rail,
-                     evaluations)
+    half = {n: np.inf if n in on_end else float(h) for n, h in zip(free, found.half)}
+    correlation = {(a, b): float(found.correlation[i, k]) for i, a in enumerate(free) for k, b in enumerate(free)
+                   if i < k and np.isfinite(half[a]) and np.isfinite(half[b])}
+    return _BlockFit(values, half, correlation, rail, evaluations)
 
 
 def _on_range_end(value: float, search: tuple[float, float, float]) -> bool:
@@ -292,7 +299,7 @@ def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) ->
     defaults = {n: default_value(n, RobotParams(), plant.model) for n in names}
     ranges = {n: _search_range(n, v) for n, v in defaults.items()}
     start = _start(runs, names, ranges, plant)
-    fitted, intervals, evaluations, rail = {}, {}, 0, None
+    fitted, intervals, correlation, evaluations, rail = {}, {}, {}, 0, None
     bar = tqdm(desc="sysid: replays", unit="replay", disable=not progress)
     for block in BLOCKS:
         free = [n for n in names if block_of(n) == block]
@@ -302,6 +309,8 @@ def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) ->
             lost = [n for n in free if not np.isfinite(solved.half[n])]
             fitted.update({n: defaults[n] if n in lost else solved.values[n] for n in free})
             intervals.update(solved.half)
+            if not lost:
+                correlation.update(solved.correlation)
             rail = solved.rail if solved.rail is not None else rail
             free = [n for n in free if n not in lost] if lost else []
     bar.close()
@@ -309,4 +318,4 @@ def fit(runs: list[RunData], names=DEFAULT_PARAMETERS, progress: bool = True) ->
     return FitResult(names, np.array([defaults[n] for n in names]), np.array([fitted[n] for n in names]),
                      np.array([intervals[n] for n in names]), rms_per_signal(runs, None),
                      rms_per_signal(after, PlantParams(fitted)), [d.run.path for d in runs], evaluations,
-                     [list(d.rail_velocity) for d in after])
+                     [list(d.rail_velocity) for d in after], correlation)

@@ -30,6 +30,8 @@ three friction parameters), or no more rows than columns; a column that moves th
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -44,9 +46,19 @@ def distinct_rows(r: np.ndarray, jac: np.ndarray) -> np.ndarray:
     return keep & informative
 
 
-def half_intervals(r: np.ndarray, jac: np.ndarray, groups: np.ndarray, confidence: float) -> np.ndarray:
-    """Half-widths [the columns' units] of the ``confidence`` intervals of the module docstring; inf for a
-    column the rows do not determine and for one that moves the rows of a single group.
+@dataclass(frozen=True)
+class Intervals:
+    """The intervals of a fit's columns."""
+
+    half: np.ndarray
+    """Half-width of each column's interval [its unit], shape (P,); inf where not determined."""
+    correlation: np.ndarray
+    """Correlation of the columns' estimates [-], shape (P, P); NaN where either is not determined."""
+
+
+def robust_intervals(r: np.ndarray, jac: np.ndarray, groups: np.ndarray, confidence: float) -> Intervals:
+    """The ``confidence`` intervals of the module docstring; not determined: a column the rows do not
+    determine and one that moves the rows of a single group.
 
     Args:
         r: residual at the optimum, shape (N,).
@@ -58,22 +70,25 @@ def half_intervals(r: np.ndarray, jac: np.ndarray, groups: np.ndarray, confidenc
     from scipy import special
 
     alpha = 1.0 - confidence
+    n_cols = jac.shape[1]
+    out = Intervals(np.full(n_cols, np.inf), np.full((n_cols, n_cols), np.nan))
     _, white = sysid.calculate_intervals([r], jac, alpha=alpha)
     determined = np.isfinite(np.asarray(white, dtype=float))
-    half = np.full(jac.shape[1], np.inf)
     if not determined.any():
-        return half
+        return out
     labels, group = np.unique(groups, return_inverse=True)
     n_groups = len(labels)
     shared = determined & np.array([len(np.unique(group[column != 0.0])) > 1 for column in jac.T])
     if n_groups <= max(np.count_nonzero(shared), 1) or len(r) <= np.count_nonzero(shared):
-        return half
+        return out
     j = _without_local_columns(jac, shared, group, n_groups)
     bread = np.linalg.pinv(j.T @ j)
     scores = _jackknife_scores(r, j, bread, group, n_groups)
     covariance = (n_groups - 1) / n_groups * bread @ (scores.T @ scores) @ bread
-    half[shared] = np.sqrt(np.diag(covariance)) * special.stdtrit(n_groups - 1, 1.0 - alpha / 2.0)
-    return half
+    sd = np.sqrt(np.diag(covariance))
+    out.half[shared] = sd * special.stdtrit(n_groups - 1, 1.0 - alpha / 2.0)
+    out.correlation[np.ix_(shared, shared)] = covariance / np.outer(sd, sd)
+    return out
 
 
 def _without_local_columns(jac: np.ndarray, shared: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:

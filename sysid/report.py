@@ -27,11 +27,16 @@ def _number(value: float) -> str:
 
 
 def markdown(result: FitResult) -> str:
-    """The parameter table (default, fitted, ± the 95 % half-interval) and the residual table."""
+    """The parameter table (default, fitted, ± the 95 % half-interval), the correlations of the estimates
+    fitted together, strongest first, and the residual table."""
     level = f"{CONFIDENCE:.0%}"
     lines = [f"| parameter | unit | default | fitted | ± {level} |", "| --- | --- | ---: | ---: | ---: |"]
     for n, d, v, i in zip(result.names, result.default, result.value, result.interval):
         lines.append(f"| `{n}` | {PARAMETERS[n].unit} | {d:.4g} | {v:.6g} | {_number(i)} |")
+    if result.correlation:
+        lines += ["", "| parameters fitted together | correlation of their estimates |", "| --- | ---: |"]
+        for (a, b), value in sorted(result.correlation.items(), key=lambda item: -abs(item[1])):
+            lines.append(f"| `{a}`, `{b}` | {value:+.3f} |")
     lines += ["", "| signal | unit | RMS residual before [steps] | after [steps] |", "| --- | --- | ---: | ---: |"]
     for name in SIGNALS:
         lines.append(f"| {name} | {UNITS[name]} | {result.rms_before[name]:.3g} | {result.rms_after[name]:.3g} |")

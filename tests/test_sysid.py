@@ -199,7 +199,7 @@ def test_repeated_and_uninformative_rows_count_once():
 
 
 def test_cluster_robust_intervals_cover_a_line_with_correlated_errors_and_flag_an_unseen_column():
-    from vllsa_gym.sysid.intervals import half_intervals
+    from vllsa_gym.sysid.intervals import robust_intervals
 
     rng = np.random.default_rng(0)
     groups = np.repeat(np.arange(40), 25)  # 40 windows of 25 rows sharing one offset each
@@ -211,15 +211,15 @@ def test_cluster_robust_intervals_cover_a_line_with_correlated_errors_and_flag_a
         y = 2.0 * x + 1.0 + noise
         estimate = np.linalg.lstsq(jac[:, :2], y, rcond=None)[0]
         r = jac[:, :2] @ estimate - y
-        half = half_intervals(r, jac, groups, 0.95)
+        half = robust_intervals(r, jac, groups, 0.95).half
         assert np.isinf(half[2]) and np.isfinite(half[:2]).all()
         covered += abs(estimate[1] - 1.0) <= half[1]
-        white_covered += abs(estimate[1] - 1.0) <= half_intervals(r, jac, np.arange(groups.size), 0.95)[1]
+        white_covered += abs(estimate[1] - 1.0) <= robust_intervals(r, jac, np.arange(groups.size), 0.95).half[1]
     assert covered >= 0.9 * 200 and white_covered < 0.5 * 200, (covered, white_covered)
 
 
 def test_columns_local_to_one_group_are_profiled_out_and_get_no_interval():
-    from vllsa_gym.sysid.intervals import half_intervals
+    from vllsa_gym.sysid.intervals import robust_intervals
 
     rng = np.random.default_rng(1)
     groups = np.repeat(np.arange(30), 20)  # a nuisance offset per group, like a window's rail velocity
@@ -231,8 +231,9 @@ def test_columns_local_to_one_group_are_profiled_out_and_get_no_interval():
         y = 2.0 * x + rng.normal(0.0, 1.0, 30)[groups] + rng.uniform(0.05, 0.5, 30)[groups] * \
             rng.normal(0.0, 1.0, groups.size)
         estimate = np.linalg.lstsq(jac, y, rcond=None)[0]
-        half = half_intervals(jac @ estimate - y, jac, groups, 0.95)
-        assert np.isfinite(half[0]) and np.isinf(half[1:]).all()
+        found = robust_intervals(jac @ estimate - y, jac, groups, 0.95)
+        half = found.half
+        assert np.isfinite(half[0]) and np.isinf(half[1:]).all() and np.isnan(found.correlation[0, 1:]).all()
         covered += abs(estimate[0] - 2.0) <= half[0]
     assert covered >= 90, covered
 
