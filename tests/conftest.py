@@ -8,6 +8,7 @@ the suite's own message naming that install. Any other import error still fails.
 ``scripts/test.sh`` does, nothing is skipped for this.
 """
 
+import math
 import re
 import shutil
 import subprocess
@@ -85,3 +86,27 @@ def pty_pair(tmp_path):
     yield a, b
     proc.terminate()
     proc.wait(timeout=10)
+
+
+MAX_HOPS = 8
+"""Hops after which a logged run ends (its ``max_time`` ends it first)."""
+
+
+def _deploy_log(folder, plant_params=None, max_time=3.0, faults=()):
+    """A vllsa deploy run of the VS policy (a hop each 2 s of ``max_time``) on the simulated leg: frames.asc
+    and trace.csv in ``folder``."""
+    from vllsa_gym.deploy.policies import load_policy
+    from vllsa_gym.deploy.runtime import RuntimeConfig
+    from vllsa_gym.deploy.safety import SafetyLimits
+    from vllsa_gym.deploy.sim_run import run_on_sim_leg
+
+    config = RuntimeConfig(n_hops=MAX_HOPS, max_time=max_time, listen_time=0.0, session_id=7,
+                           limits=SafetyLimits(angle_margin=math.radians(5.0)))
+    run_on_sim_leg(load_policy("vs"), config, folder, plant_params, faults)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def deploy_log():
+    """:func:`_deploy_log`: writes a vllsa deploy log folder of the VS policy on the simulated leg."""
+    return _deploy_log
