@@ -70,18 +70,31 @@ def _sequential_layers(modules) -> tuple[list[tuple[np.ndarray, np.ndarray]], st
     return layers, activations.pop() if activations else "identity"
 
 
+def unexportable_reason(algo: str, use_sde: bool = False, squash_output: bool = False) -> str | None:
+    """Why an agent of ``algo`` (with PPO's ``use_sde`` / ``squash_output``) has no vllsa-mlp export, or None.
+
+    The one rule :func:`network_layers` applies to a trained model and ``vllsa train --export`` to the
+    hyper-parameters before it trains."""
+    if algo == "sac":
+        return ("SAC cannot be exported as vllsa-mlp v1: its actions are tanh(network output) and the format has "
+                "no output activation; valid: a PPO (any action mode) or DQN agent")
+    if algo == "ppo" and (use_sde or squash_output):
+        return "a PPO policy with gSDE / squashed output cannot be exported; train without use_sde"
+    return None
+
+
 def network_layers(model) -> tuple[list[tuple[np.ndarray, np.ndarray]], str]:
     """The deterministic action network of an SB3 PPO or DQN MLP as (layers, activation)."""
     from stable_baselines3 import DQN, PPO, SAC
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
     if isinstance(model, SAC):
-        raise ExportError("SAC cannot be exported as vllsa-mlp v1: its actions are tanh(network output) and the "
-                          "format has no output activation; valid: a PPO (any action mode) or DQN agent")
+        raise ExportError(unexportable_reason("sac"))
     if isinstance(model, PPO):
         policy = model.policy
-        if getattr(policy, "use_sde", False) or getattr(policy, "squash_output", False):
-            raise ExportError("a PPO policy with gSDE / squashed output cannot be exported; train without use_sde")
+        reason = unexportable_reason("ppo", getattr(policy, "use_sde", False), getattr(policy, "squash_output", False))
+        if reason:
+            raise ExportError(reason)
         extractor, modules = policy.pi_features_extractor, [*policy.mlp_extractor.policy_net, policy.action_net]
     elif isinstance(model, DQN):
         extractor, modules = model.q_net.features_extractor, list(model.q_net.q_net)

@@ -138,6 +138,13 @@ def _plan(req: TrainRequest) -> dict:
         return config
     if (run / rf.CONFIG).exists():
         raise AgentConfigError(f"run {run} exists already; valid: --resume to continue it, or another --name")
+    if req.export:  # said before the training, not after it
+        from vllsa_gym.agents.export import unexportable_reason
+
+        reason = unexportable_reason(req.algo, bool(hp.algo_kwargs.get("use_sde")),
+                                     bool(hp.policy_kwargs.get("squash_output")))
+        if reason:
+            raise AgentConfigError(f"--export: {reason}; or train without --export")
     timesteps = int(req.timesteps if req.timesteps is not None else hp.n_timesteps)
     n_envs = int(req.n_envs if req.n_envs is not None else default_n_envs(req.env_id, hp.n_envs))
     for label, value in (("--timesteps", timesteps), ("--n-envs", n_envs)):

@@ -196,6 +196,22 @@ def test_the_config_names_the_shipped_hyperparameters_by_their_place_in_the_pack
     assert hyperparams_label(Path("my/ppo.yml")) == str(Path("my/ppo.yml"))
 
 
+@pytest.mark.parametrize("algo, env_id, mode, hyperparams", [
+    ("sac", IN_PLACE, "continuous", "tiny"),
+    ("ppo", "vllsa_gym/MonopodHop-v0", "stiffness", "shipped"),  # gSDE, squashed output
+])
+def test_export_of_an_unexportable_policy_is_refused_before_training(hp_dir, tmp_path, algo, env_id, mode,
+                                                                     hyperparams):
+    from vllsa_gym.agents.config import HYPERPARAMS_DIR
+
+    folder = hp_dir if hyperparams == "tiny" else HYPERPARAMS_DIR
+    req = request(folder, tmp_path, env_id=env_id, algo=algo, action_mode=mode, name="x", export=True,
+                  env_kwargs={})
+    with pytest.raises(AgentConfigError, match="--export: .* cannot be exported.*or train without --export"):
+        train(req)
+    assert not (tmp_path / "x").exists()
+
+
 def _check(report):
     return report["check"]
 
