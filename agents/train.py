@@ -329,8 +329,10 @@ def train(req: TrainRequest) -> Path:
 
 
 def _save_state(model, algo: str, model_path: Path, stats_path: Path, buffer_path: Path) -> None:
-    """The model, its VecNormalize statistics (if any) and, off-policy, its replay buffer."""
-    model.save(str(model_path))
+    """The model, its VecNormalize statistics (if any) and, off-policy, its replay buffer.
+
+    The model's file leaves out its TensorBoard folder (a path of this machine; a resume sets its own)."""
+    model.save(str(model_path), exclude=["tensorboard_log"])
     if model.get_vec_normalize_env() is not None:
         model.get_vec_normalize_env().save(str(stats_path))
     if algo in OFF_POLICY:

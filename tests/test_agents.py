@@ -170,6 +170,10 @@ def test_a_run_folder_moved_elsewhere_resumes_where_it_now_is(hp_dir, tmp_path):
                           n_envs=1))
     config = json.loads((first / rf.CONFIG).read_text())
     assert "run_dir" not in config and str(tmp_path) not in json.dumps(config)
+    import zipfile
+
+    with zipfile.ZipFile(first / rf.MODEL) as saved:
+        assert str(tmp_path) not in saved.read("data").decode()  # SB3's tensorboard_log left out
     shutil.move(str(first), str(tmp_path / "b" / "moving"))
     run = train(request(hp_dir, tmp_path / "b", name="moving", timesteps=128, eval_freq=64, resume=True, n_envs=1))
     assert run == tmp_path / "b" / "moving" and not (tmp_path / "a" / "moving").exists()
