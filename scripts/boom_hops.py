@@ -105,8 +105,10 @@ def table(mode: str, flights: list[dict], contact: dict | None, info: dict) -> s
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--modes", nargs="+", default=["dMD", "cLS", "cHS", "VS"])
-    parser.add_argument("--gait", default="forward", help="'forward' (default) or 'none' (Fig. 7 alone)")
+    parser.add_argument("--modes", nargs="+", default=["dMD", "cLS", "cHS", "VS"], choices=sorted(BASELINES),
+                        metavar="MODE", help=f"baseline modes (default: dMD cLS cHS VS; valid: {sorted(BASELINES)})")
+    parser.add_argument("--gait", default="forward", choices=("forward", "none"),
+                        help="'forward' (default) or 'none' (Fig. 7 alone)")
     args = parser.parse_args(argv)
     gait = None if args.gait == "none" else args.gait
     for mode in args.modes:
