@@ -105,16 +105,16 @@ def bus_hop(loaded, out_dir: Path):
     """The runtime's hop over a ``virtual`` CAN bus in lockstep with the sim-leg: (ticks after the jump, phase)
     of each phase change read back from its trace CSV, the highest foot point the leg saw [m], and the
     runtime's :class:`~vllsa_gym.deploy.runtime.RunResult`.  The frame log and trace go to ``out_dir``."""
-    from vllsa_gym.deploy.logs import read_trace
+    from vllsa_gym.deploy.logs import TRACE_FILE, read_trace
     from vllsa_gym.deploy.runtime import RuntimeConfig
     from vllsa_gym.deploy.safety import SafetyLimits
-    from vllsa_gym.deploy.sim_run import TRACE_NAME, run_on_sim_leg
+    from vllsa_gym.deploy.sim_run import run_on_sim_leg
 
     config = RuntimeConfig(listen_time=0.0, session_id=SESSION, fault_hold_time=0.01,
                            limits=SafetyLimits(angle_margin=math.radians(ANGLE_MARGIN_DEG),
                                                enable_answers=ENABLE_ANSWERS))
     result, stats = run_on_sim_leg(loaded, config, out_dir)
-    trace = out_dir / TRACE_NAME
+    trace = out_dir / TRACE_FILE
     changes, previous = [], None
     jump = result.jump_tick if result.jump_tick is not None else math.inf
     for row in read_trace(trace):

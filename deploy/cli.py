@@ -102,7 +102,7 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from vllsa_gym.deploy.bus import BusConfigError, bus_kwargs, check_channel, open_bus
-    from vllsa_gym.deploy.logs import FrameLog, TraceLog, prepare_log_dir
+    from vllsa_gym.deploy.logs import FRAME_LOG_STEM, TRACE_FILE, FrameLog, TraceLog, prepare_log_dir
     from vllsa_gym.deploy.lktech import make_protocol
     from vllsa_gym.deploy.policies import PolicyFileError, load_policy
     from vllsa_gym.deploy.runtime import EXIT_ERROR, SEND_TIMEOUT_S, DeployRuntime, RuntimeConfig
@@ -123,8 +123,8 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
         check_channel(bus_kwargs(args.interface, args.channel, args.config, receive_timeout=0.0))  # before anything opens
         log_dir = prepare_log_dir(args.log_dir if args.log_dir
                                   else Path("runs", "deploy", time.strftime("%Y%m%d-%H%M%S")))
-        frame_log = FrameLog(log_dir / f"frames.{args.frame_format}")
-        trace = TraceLog(log_dir / "trace.csv")
+        frame_log = FrameLog(log_dir / f"{FRAME_LOG_STEM}.{args.frame_format}")
+        trace = TraceLog(log_dir / TRACE_FILE)
     except (PolicyFileError, BusConfigError, ValueError, OSError) as exc:
         return _fail("deploy", str(exc))
     try:

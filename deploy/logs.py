@@ -28,6 +28,10 @@ FLUSH_PERIOD_S = 1.0
 """Longest wall-clock time between two flushes of a log [s]."""
 FRAME_LOG_SUFFIXES = (".asc", ".blf")
 """Frame-log formats accepted."""
+FRAME_LOG_STEM = "frames"
+"""A log folder's frame log is ``frames.asc`` or ``frames.blf`` (``vllsa deploy --log-dir``)."""
+TRACE_FILE = "trace.csv"
+"""A log folder's per-tick trace."""
 TRACE_COLUMNS = (
     "tick", "time", "lateness_us", "stage", "state", "phase",
     "theta_H", "theta_K", "dtheta_H", "dtheta_K", "slider_x", "current_hip", "current_knee",

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from vllsa_gym.deploy import protocol as pr
-from vllsa_gym.deploy.logs import FRAME_LOG_SUFFIXES
+from vllsa_gym.deploy.logs import FRAME_LOG_STEM, FRAME_LOG_SUFFIXES
 from vllsa_gym.deploy.timing import TICK_PERIOD_S
 
 SIGNALS = ("theta_H", "theta_K", "dtheta_H", "dtheta_K", "slider_x", "current_hip", "current_knee", "current_slider")
@@ -41,8 +41,6 @@ COMMAND_FIELDS = ("hip_torque", "knee_torque", "slider_target", "enable")
 """The command's columns: joint torques [N·m], slider target [m], enable (0/1)."""
 ASC_END = "End TriggerBlock"
 """The line python-can's ASCWriter closes a file with."""
-FRAME_FILE_STEM = "frames"
-"""``vllsa deploy --log-dir`` names its frame log ``frames.asc`` / ``frames.blf``."""
 _ANSWERS = (pr.NodeId.HIP, pr.NodeId.KNEE, pr.NodeId.SLIDER)
 
 
@@ -95,11 +93,11 @@ def frame_file(path: str | Path) -> Path:
     """
     source = Path(path)
     if source.is_dir():
-        found = [source / f"{FRAME_FILE_STEM}{suffix}" for suffix in FRAME_LOG_SUFFIXES
-                 if (source / f"{FRAME_FILE_STEM}{suffix}").is_file()]
+        found = [source / f"{FRAME_LOG_STEM}{suffix}" for suffix in FRAME_LOG_SUFFIXES
+                 if (source / f"{FRAME_LOG_STEM}{suffix}").is_file()]
         if not found:
             raise LogError(f"log {str(source)!r} holds no frame log; valid: a vllsa deploy --log-dir folder with "
-                           f"{' or '.join(FRAME_FILE_STEM + s for s in FRAME_LOG_SUFFIXES)}, or such a file")
+                           f"{' or '.join(FRAME_LOG_STEM + s for s in FRAME_LOG_SUFFIXES)}, or such a file")
         return found[0]
     if not source.is_file():
         raise LogError(f"log {str(source)!r} does not exist; valid: a vllsa deploy --log-dir folder or its frame log")

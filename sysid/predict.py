@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vllsa_gym.deploy.logs import read_trace
+from vllsa_gym.deploy.logs import TRACE_FILE, read_trace
 from vllsa_gym.deploy.sim_leg import SLIDER_SUPPLY_V
 from vllsa_gym.deploy.timing import TICK_PERIOD_S
 from vllsa_gym.envs.plant import LegPlant
@@ -55,8 +55,6 @@ open-loop replay stays on the log."""
 FLIGHT_LIFT = 0.4
 """Height of the foot above the floor at the start of a flight window [m]: clear of it for the window with the
 leg fully extended, below the rail's upper stop."""
-TRACE_NAME = "trace.csv"
-"""The trace ``vllsa deploy`` writes next to the frame log."""
 _COL = {name: k for k, name in enumerate(SIGNALS)}
 
 
@@ -82,9 +80,9 @@ def flight_windows(run: LoggedRun) -> tuple[tuple[int, int], ...]:
     Raises:
         LogError: no trace beside the frame log, or one without the run's ticks.
     """
-    path = Path(run.path).with_name(TRACE_NAME)
+    path = Path(run.path).with_name(TRACE_FILE)
     if not path.is_file():
-        raise LogError(f"log {run.path!r} has no {TRACE_NAME} beside it; valid: a vllsa deploy --log-dir folder "
+        raise LogError(f"log {run.path!r} has no {TRACE_FILE} beside it; valid: a vllsa deploy --log-dir folder "
                        "(the frame log and the trace)")
     phases = {}
     for row in read_trace(path):
