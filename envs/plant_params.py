@@ -177,10 +177,6 @@ class PlantParams:
             else:
                 getattr(model, _MODEL_FIELDS[attribute])[_dof(model, group)] = value
 
-    def to_json(self) -> dict:
-        """A JSON-ready dict: the values and their source."""
-        return {"source": self.source, "parameters": dict(self.values)}
-
 
 def load_plant_params(value) -> PlantParams | None:
     """A :class:`PlantParams` from a file path (JSON, see the module docstring), a dict, or one already made

@@ -42,6 +42,9 @@ def _cmd_sysid(args: argparse.Namespace) -> int:
     try:
         names = DEFAULT_PARAMETERS if args.params is None else \
             [check_name(n.strip()) for n in args.params.split(",") if n.strip()]
+        if not names:
+            raise ValueError(f"--params {args.params!r} names no parameter; valid: NAME,... of "
+                             "vllsa_gym.envs.plant_params.PARAMETERS, or no --params for the default set")
         runs = [load_run(path) for path in args.logs]
     except ValueError as exc:
         return _fail(str(exc))

@@ -124,6 +124,13 @@ def test_truncated_log_ends_in_one_line(short_log, tmp_path):
     _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "is truncated")
 
 
+@pytest.mark.parametrize("params, fragment", [("knee.stiffness", "plant parameter 'knee.stiffness' is not known"),
+                                               (",", "--params ',' names no parameter")])
+def test_bad_params_end_in_one_line(short_log, tmp_path, params, fragment):
+    _one_line(_run_cli(str(short_log), "--out", str(tmp_path / "f.json"), "--params", params), fragment)
+    assert not (tmp_path / "f.json").exists()
+
+
 def test_dropped_frame_ends_in_one_line(tmp_path, deploy_log):
     folder = deploy_log(tmp_path / "drop", max_time=0.3, faults=["drop@200:1"])
     _one_line(_run_cli(str(folder), "--out", str(tmp_path / "f.json")), "(a dropped frame)")
