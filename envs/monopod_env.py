@@ -253,8 +253,8 @@ class MonopodPhysics:
         if self.sim_error:
             d.qpos[:], d.qvel[:] = saved
             mujoco.mj_forward(self.model, d)
-        self.thermal_energy += float(self._K @ self.u**2) * self.control_dt
         self.tick_thermal = self._K * self.u**2 * self.control_dt  # [hip, leg] of this tick [J]
+        self.thermal_energy += float(self.tick_thermal.sum())
 
     # ---- named quantities ------------------------------------------------------------------
     @property
