@@ -15,7 +15,9 @@ Per episode the per-tick trace of the env gives (SI units, powers electrical):
 * boom only: ``cleared`` (passed the obstacle without touching it).
 
 Episodes are appended to ``<out>/episodes.jsonl`` as they end, so an
-interrupted run keeps what it did (``--resume`` continues it).
+interrupted run keeps what it did (``--resume`` continues it).  ``<out>/bench_run.json``
+records the env keyword arguments the episodes ran with; a resume with other ones is
+refused, so one folder never mixes two models.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ MOTORS = ("hip", "knee", "slider")
 QUICK_EPISODES = 2  # episodes per (env, policy) with --quick
 DEFAULT_EPISODES = 5
 MAX_STEPS = 10_000  # safety bound on policy steps per episode
+RUN_FILE = "bench_run.json"
+"""The file of ``<out>`` that records the env keyword arguments of its episodes."""
 
 
 @dataclass
@@ -134,9 +138,13 @@ def run_bench(env_ids, specs: list[PolicySpec], episodes: int, out_dir: Path, re
 
     out_dir.mkdir(parents=True, exist_ok=True)
     log = out_dir / "episodes.jsonl"
+    settings = _run_settings(env_kwargs or {})
     done = load_results(log) if resume and log.exists() else []
-    if not resume:
+    if done:
+        _check_same_settings(out_dir, settings)
+    else:
         log.write_text("")
+        (out_dir / RUN_FILE).write_text(json.dumps(settings, indent=1, sort_keys=True) + "\n")
     have = {r.key() for r in done}
     jobs = [(e, s, seed) for e in env_ids for s in specs if s.env_ids is None or e in s.env_ids
             for seed in range(episodes) if (e, s.name, seed) not in have]
@@ -165,6 +173,37 @@ def run_bench(env_ids, specs: list[PolicySpec], episodes: int, out_dir: Path, re
     if viewer is not None:
         viewer.close()
     return results
+
+
+def _run_settings(env_kwargs: dict) -> dict:
+    """What :data:`RUN_FILE` records: the env keyword arguments (as JSON) and, for ``plant_params=``, the fit
+    the plant runs (its values, and a file's SHA-256: a refitted file is another model)."""
+    from vllsa_gym.envs.plant_params import plant_params_record
+
+    settings = {"env_kwargs": json.loads(json.dumps(env_kwargs, sort_keys=True, default=repr))}
+    if env_kwargs.get("plant_params") is not None:
+        settings["plant_params"] = plant_params_record(env_kwargs["plant_params"])
+    return settings
+
+
+def _check_same_settings(out_dir: Path, settings: dict) -> None:
+    """ValueError unless ``out_dir``'s episodes ran with ``settings`` (its :data:`RUN_FILE`)."""
+    path = out_dir / RUN_FILE
+    if not path.exists():
+        raise ValueError(f"{out_dir} has episodes but no {RUN_FILE} naming the env keyword arguments they ran with; "
+                         "valid: --resume of a folder this version of vllsa bench wrote, or a fresh --out")
+    try:
+        recorded = json.loads(path.read_text())
+        kwargs = recorded["env_kwargs"]
+    except (json.JSONDecodeError, KeyError, TypeError):
+        raise ValueError(f"{path} is not a bench run record; valid: the file vllsa bench wrote, or a fresh --out") from None
+    if kwargs != settings["env_kwargs"]:
+        raise ValueError(f"--resume of {out_dir}: its episodes ran with env keyword arguments {kwargs}, this run "
+                         f"asks for {settings['env_kwargs']}; valid: the same --env-kwarg values, or a fresh --out")
+    if recorded.get("plant_params") != settings.get("plant_params"):
+        raise ValueError(f"--resume of {out_dir}: the plant_params fit has changed since its episodes ran (SHA-256 "
+                         f"{(recorded.get('plant_params') or {}).get('sha256')} then, "
+                         f"{(settings.get('plant_params') or {}).get('sha256')} now); valid: the same fit, or a fresh --out")
 
 
 class _Viewer:

@@ -42,7 +42,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--env-kwarg", action="append", metavar="NAME=VALUE",
                    help="keyword argument for every env (VALUE a Python literal; repeatable), e.g. "
-                        "knee_range=(0.8727,2.4435); use a fresh --out (--resume does not tell kwargs apart)")
+                        "knee_range=(0.8727,2.4435); --resume refuses values other than the folder's")
 
 
 def _specs(names, agents=(), zoo=False, pickles=False):

@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from dataclasses import asdict
 
 import gymnasium as gym
 import numpy as np
@@ -95,6 +96,44 @@ def test_energy_ordering_of_the_modes(short_bench):
         if r.policy in ("dMD", "cHS"):
             duration = 0.3 + r.steps * 0.02
             assert r.energy["slider"] == pytest.approx(1.20 * duration, rel=0.03)
+
+
+def test_resume_refuses_other_env_kwargs(tmp_path):
+    """One folder never mixes two models: a resume with other --env-kwarg values is refused, from the API and
+    from the CLI (one line, non-zero exit); the same values resume."""
+    specs = [PolicySpec("cHS", BASELINES["cHS"].make_policy)]
+    first = run_bench([IN_PLACE], specs, episodes=1, out_dir=tmp_path, progress=False, env_kwargs={"energy_weight": 0.01})
+    with pytest.raises(ValueError, match=r"ran with env keyword arguments \{'energy_weight': 0.01\}, this run asks for \{\}"):
+        run_bench([IN_PLACE], specs, episodes=2, out_dir=tmp_path, resume=True, progress=False)
+    as_json = lambda results: [json.dumps(asdict(r)) for r in results]  # noqa: E731  (NaN fields: compare text)
+    assert as_json(load_results(tmp_path / "episodes.jsonl")) == as_json(first)  # nothing run, nothing lost
+    same = run_bench([IN_PLACE], specs, episodes=1, out_dir=tmp_path, resume=True, progress=False,
+                     env_kwargs={"energy_weight": 0.01})
+    assert as_json(same) == as_json(first)
+    result = run_cli("bench", "--env", IN_PLACE, "--policy", "cHS", "--episodes", "2", "--out", str(tmp_path),
+                     "--resume", "--no-progress", "--env-kwarg", "energy_weight=0.02")
+    assert result.returncode != 0
+    assert result.stderr.strip().count("\n") == 0 and "energy_weight': 0.02" in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_resume_refuses_a_folder_without_its_run_record(tmp_path):
+    specs = [PolicySpec("cHS", BASELINES["cHS"].make_policy)]
+    run_bench([IN_PLACE], specs, episodes=1, out_dir=tmp_path, progress=False)
+    (tmp_path / "bench_run.json").unlink()
+    with pytest.raises(ValueError, match="no bench_run.json"):
+        run_bench([IN_PLACE], specs, episodes=2, out_dir=tmp_path, resume=True, progress=False)
+
+
+def test_resume_refuses_a_refitted_plant_params_file(tmp_path):
+    fit = tmp_path / "fit.json"
+    fit.write_text(json.dumps({"parameters": {"slider.mu": 0.02}}))
+    specs = [PolicySpec("cHS", BASELINES["cHS"].make_policy)]
+    kwargs = {"plant_params": str(fit)}
+    run_bench([IN_PLACE], specs, episodes=1, out_dir=tmp_path / "out", progress=False, env_kwargs=kwargs)
+    fit.write_text(json.dumps({"parameters": {"slider.mu": 0.03}}))
+    with pytest.raises(ValueError, match="plant_params fit has changed"):
+        run_bench([IN_PLACE], specs, episodes=2, out_dir=tmp_path / "out", resume=True, progress=False, env_kwargs=kwargs)
 
 
 def test_corrupt_resume_file(tmp_path):
