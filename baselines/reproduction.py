@@ -111,10 +111,15 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("slider friction beyond 70 mm −50 %", {"slider": {"breakaway_scale_beyond": 0.5}}),
     ("slider friction beyond 70 mm +50 %", {"slider": {"breakaway_scale_beyond": 1.5}}),
     ("joints-only touchdown", {"phase_detector": {"touchdown": "joints"}}),
+    ("knee leading on the boom", {"knee_side": "leading"}),
 )
 """The model variants of the sensitivity table: (label, env keyword arguments); the default model is the 48 V
 bus, the datasheet's ω_nl, the offset knee reading, the retraction bound derived from the slider model, the
-measured breakaway law extrapolated beyond 70 mm and touchdown from the motor current."""
+measured breakaway law extrapolated beyond 70 mm, touchdown from the motor current and the leg clamped to the
+boom with its knee trailing."""
+BOOM_ONLY = ("knee_side",)
+"""Keyword arguments only the boom takes: a variant of them runs the boom alone and keeps the default's in-place
+episodes (it cannot change them)."""
 NOT_VARIED: tuple[str, ...] = ()
 """Variants the issue asks for that the model cannot express yet (none)."""
 
@@ -132,7 +137,13 @@ def reproduce(run: Callable[..., dict], episodes: int, command: str) -> tuple[st
     """
     summary = run({}, "default")
     default = claims(summary)
-    variants = {label: claims(run(kwargs, f"variant{k}_{_slug(label)}")) for k, (label, kwargs) in enumerate(VARIANTS)}
+    variants = {}
+    for k, (label, kwargs) in enumerate(VARIANTS):
+        if set(kwargs) <= set(BOOM_ONLY):  # the boom's alone; without the boom, the default's claims
+            rows = run(kwargs, f"variant{k}_{_slug(label)}", (BOOM,)) if BOOM in summary else {}
+            variants[label] = claims({**summary, **rows})
+        else:
+            variants[label] = claims(run(kwargs, f"variant{k}_{_slug(label)}"))
     sweep = {}
     if BOOM in summary:
         for height in OBSTACLE_SWEEP:
@@ -166,8 +177,8 @@ def sensitivity_table(default: list[Claim], variants: dict[str, list[Claim]]) ->
     lines = ["## Sensitivity", "",
              "Whether each claim holds on the default model (48 V bus, datasheet ω_nl, knee reading θ_K = flexion"
              " − 27.27°, retraction bound derived from the slider model, the slider's breakaway law extrapolated"
-             " beyond 70 mm, touchdown from the motor current) and with one choice changed at a time (all modes"
-             " alike).", "",
+             " beyond 70 mm, touchdown from the motor current, the knee trailing on the boom) and with one choice"
+             " changed at a time (all modes alike).", "",
              "| claim | default | " + " | ".join(labels) + " |",
              "| --- | --- | " + " | ".join("---" for _ in labels) + " |"]
     mark = {True: "yes", False: "no"}

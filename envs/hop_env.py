@@ -75,7 +75,8 @@ as in-place.
 | ``joint_motor`` | None | overrides of both joint drives' :class:`~vllsa_gym.params.JointMotorParams` fields, e.g. ``{"V_bus": 24.0}`` (the bus voltage, default 48 V) or ``{"omega_nl": 17.7}`` [SI] (docs/model.md, "Joint motors") |
 | ``slider`` | None | overrides of the slider drive's :class:`~vllsa_gym.params.SliderParams` fields, e.g. ``{"breakaway_scale_beyond": 1.5}`` (the breakaway friction's growth beyond the measured 70 mm × 1.5; docs/model.md, "The slider beyond 70 mm") |
 | ``phase_detector`` | None | overrides of :class:`~vllsa_gym.phases.PhaseDetectorParams` fields, e.g. ``{"touchdown": "joints"}`` (the joints-only touchdown detector; default ``"current"``), ``{"retraction_scale": 1.25}`` (the derived retraction bound × 1.25) or ``{"retraction_timeout": 0.375}`` [s] (an explicit bound) |
-| ``gait`` | ``"default"``: ``"forward"`` on the boom, None in place | the boom's forward gait, :mod:`vllsa_gym.forward_gait` (foot placement, the stance's no-slip path, the obstacle hop's take-off window); None: Fig. 7's set-points alone (BoomHop only) |
+| ``gait`` | ``"default"``: ``"forward"`` on the boom, None in place | the boom's forward gait, :mod:`vllsa_gym.forward_gait` (foot placement, the stance's no-slip paths, the obstacle hop's speed plan and held tuck); None: Fig. 7's set-points alone (BoomHop only) |
+| ``knee_side`` | None: ``"trailing"`` on the boom | how the leg is clamped to the boom: ``"trailing"`` (the knee trails, the paper's d_e = 200 mm, d_r = 100 mm put the foot behind the hip as they stand) or ``"leading"`` (the knee leads, the set-points' d negated; the model before); BoomHop only (docs/model.md, "Forward gait (boom)") |
 | ``obstacle_height`` | None: the paper's 0.24 m | the boom's obstacle height [m], in (0, 1] m (BoomHop only); the bench's obstacle sweep varies it |
 | ``knee_range`` | None: ``params.leg``'s, Table I's 50°-110° | the knee's mechanical range (θ_K,min, θ_K,max) [rad] in the paper's reading; the initial crouch r_0 follows it (:func:`vllsa_gym.vmc.initial_crouch_depth`); with ``knee_reading="flexion"``, ``vllsa_gym.envs.models.KNEE_RANGE_RETRACT`` (50°-140°) reaches the paper's h_r (docs/model.md) |
 | ``record_ticks`` | False | keep a per-tick trace, :meth:`LegHopEnv.rollout` |
@@ -86,7 +87,10 @@ as in-place.
 ## Version history
 
 * v0: first release.  Later in v0: the boom's forward gait became its default (``gait="forward"``;
-  ``gait=None`` runs the boom as before, rollout records say which ran).
+  ``gait=None`` runs the boom as before, rollout records say which ran); then the leg was clamped to the
+  boom with its knee trailing (``knee_side="trailing"``, the paper's d_e, d_r as they stand; ``"leading"``
+  is the mount before), continuous hops jump from the crouch r_0, and the gait became the one of
+  docs/model.md, "Forward gait (boom)"; agents trained on the boom before see the leg mirrored.
 """
 
 from __future__ import annotations
@@ -102,8 +106,8 @@ from gymnasium import spaces
 from vllsa_gym.actions import DEFAULT_N_LEVELS, DEFAULT_VMC_RESIDUAL
 from vllsa_gym.actuator import reported_stiffness
 from vllsa_gym.envs.action_modes import ActionAdapter
-from vllsa_gym.envs.models import (BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, OBSTACLE_HEIGHT, check_obstacle_height,
-                                   check_range)
+from vllsa_gym.envs.models import (BOOM_RADIUS, OBSTACLE_ARC, OBSTACLE_DEPTH, OBSTACLE_HEIGHT, check_boom_knee_side,
+                                   check_obstacle_height, check_range)
 from vllsa_gym.envs.mujoco_attributes import MujocoAttributes
 from vllsa_gym.envs.native_tick import ENV_STATE_FIELDS, N_PENDING, check_native_tick, kernel_or_none
 from vllsa_gym.envs.plant import SENSOR_COUNT, LegPlant, Sensors
@@ -160,7 +164,7 @@ class LegHopEnv(MujocoAttributes, gym.Env):
                  params: RobotParams | None = None, plant_params: str | dict | None = None, knee_range: tuple[float, float] | None = None,
                  knee_reading: str | None = None, joint_motor: dict | None = None, slider: dict | None = None,
                  phase_detector: dict | None = None, obstacle_height: float | None = None,
-                 gait: str | None = DEFAULT_GAIT, record_ticks: bool = False, native_tick: bool | None = None,
+                 knee_side: str | None = None, gait: str | None = DEFAULT_GAIT, record_ticks: bool = False, native_tick: bool | None = None,
                  render_mode: str | None = None,
                  width: int = 640, height: int = 480, **unknown):
         if unknown:
@@ -206,23 +210,29 @@ class LegHopEnv(MujocoAttributes, gym.Env):
 
         if obstacle_height is not None:
             check_obstacle_height(self.mount, obstacle_height)
+        self.knee_side = check_boom_knee_side(self.mount, knee_side) if knee_side is not None else (
+            "trailing" if self.mount == "boom" else None)
+        """The boom's mount (:data:`vllsa_gym.forward_gait.KNEE_SIDES`); None in place."""
         self.gait = self.default_gait if gait == DEFAULT_GAIT else check_gait(gait)
         if self.gait is not None and self.mount != "boom":
             raise ValueError(f"gait={gait!r} is not valid for {type(self).__name__}; valid: None (the gaits "
                              f"{list(GAITS)} are the boom's)")
         self.plant_params = load_plant_params(plant_params)
         self.plant = LegPlant(self.mount, self.params, self.vllsa_connected, CONTROL_DT, obstacle_height,
-                              self.plant_params)
+                              self.plant_params, self.knee_side)
         self.plant_base = self.plant.params
         """The plant's parameters: ``params`` with ``plant_params`` applied (randomised around, per episode)."""
         gains = replace(gain_set(self.gains_name), h_0=initial_crouch_depth(self.params.leg))
+        if self.knee_side == "leading":  # the leg's x along the travel: the foot behind the hip is d < 0
+            gains = replace(gains, d_0=-gains.d_0, d_e=-gains.d_e, d_r=-gains.d_r)
         self.controller = HopController(gains, self.params, n_hops=self.n_hops,
                                         vllsa_connected=self.vllsa_connected, dt=CONTROL_DT, detector=detector)
         if self.gait is None:
             forward = None
         else:
             course = Course(OBSTACLE_ARC, OBSTACLE_DEPTH, OBSTACLE_HEIGHT if obstacle_height is None
-                            else float(obstacle_height), self.plant.foot_radius)
+                            else float(obstacle_height), self.plant.foot_radius,
+                            travel=1 if self.knee_side == "leading" else -1)
             forward = ForwardGait(gains, self.params.leg, course, self.n_hops, CONTROL_DT)
         self.loop = LegLoop(self.controller, self.params.slider.tolerance, self.decimation, self.settle_ticks,
                             forward)

@@ -36,6 +36,8 @@ from pathlib import Path
 
 import mujoco
 
+from vllsa_gym.forward_gait import check_knee_side
+
 ASSETS_DIR = Path(__file__).resolve().parent / "assets"
 """Folder of the MJCF files."""
 
@@ -229,12 +231,14 @@ def load_spec(
     knee_range: tuple[float, float] | None = None,
     hip_range: tuple[float, float] | None = None,
     obstacle_height: float | None = None,
+    knee_side: str | None = None,
 ) -> mujoco.MjSpec:
-    """The editable :class:`mujoco.MjSpec` of scene ``name`` (leg attached), joint ranges and obstacle as in
-    :func:`load_model`."""
+    """The editable :class:`mujoco.MjSpec` of scene ``name`` (leg attached), joint ranges, obstacle and the
+    boom's mount as in :func:`load_model`."""
     knee = check_range("knee_range", knee_range, 0.0, math.pi) if knee_range is not None else None
     hip = check_range("hip_range", hip_range, -math.pi, math.pi) if hip_range is not None else None
     height = check_obstacle_height(name, obstacle_height) if obstacle_height is not None else None
+    side = check_boom_knee_side(name, knee_side) if knee_side is not None else None
     path = model_path(name)
     with quiet_empty_prefix():
         spec = mujoco.MjSpec.from_file(str(path))
@@ -247,7 +251,20 @@ def load_spec(
         box.size = [box.size[0], box.size[1], height / 2]
         box.pos = [box.pos[0], box.pos[1], height / 2]
         face.pos = [face.pos[0], face.pos[1], height / 2]
+    if side == "leading":  # the clamp without its half turn: hip x (the knee's side) along the travel
+        spec.frame("clamp").quat = [1.0, 0.0, 0.0, 0.0]
     return spec
+
+
+def check_boom_knee_side(name: str, side) -> str:
+    """A valid ``knee_side`` for scene ``name``: the boom's mount (:data:`vllsa_gym.forward_gait.KNEE_SIDES`).
+
+    Raises:
+        ValueError: not the boom scene, or not one of the sides.
+    """
+    if name != "boom":
+        raise ValueError(f"knee_side={side!r} is not valid for the {name!r} scene; valid: only on the boom")
+    return check_knee_side(side)
 
 
 MAX_OBSTACLE_HEIGHT = 1.0
@@ -273,6 +290,7 @@ def load_model(
     knee_range: tuple[float, float] | None = None,
     hip_range: tuple[float, float] | None = None,
     obstacle_height: float | None = None,
+    knee_side: str | None = None,
 ) -> mujoco.MjModel:
     """Compile scene ``name`` ("inplace" or "boom") into a :class:`mujoco.MjModel`.
 
@@ -284,11 +302,14 @@ def load_model(
             file's [−60°, 120°].
         obstacle_height: the boom's obstacle height [m], in (0, 1] m; default the file's,
             the paper's :data:`OBSTACLE_HEIGHT` = 0.24 m.
+        knee_side: how the leg is clamped to the boom: ``"trailing"`` (the file's: the knee trails, hip x
+            against the travel) or ``"leading"`` (hip x along it); boom only.
 
     Raises:
         ValueError: unknown ``name`` (the message lists the valid ones) or a bad range.
         FileNotFoundError: an asset file is missing.
     """
-    spec = load_spec(name, knee_range=knee_range, hip_range=hip_range, obstacle_height=obstacle_height)
+    spec = load_spec(name, knee_range=knee_range, hip_range=hip_range, obstacle_height=obstacle_height,
+                     knee_side=knee_side)
     with quiet_empty_prefix():
         return spec.compile()

@@ -68,11 +68,13 @@ _CFG = (  # constants of an episode: (name, size)
     ("L_T", 1), ("L_S", 1), ("WEIGHT", 1), ("C_PEAK_HIP", 1), ("C_PEAK_KNEE", 1), ("C_K_T_HIP", 1), ("C_K_T_KNEE", 1),
     ("H_E_REACHED", 1), ("H_R_REACHED", 1), ("KNEE_LIMIT", 1), ("KNEE_CLEAR", 1), ("WAIT_TICKS", 1), ("N_TD", 1), ("N_SETTLE", 1), ("TD_DEPTH", 1),
     ("TD_RATE", 1), ("TD_CURRENT", 1), ("TD_LOAD", 1), ("ARM_RATE", 1), ("SETTLE_RATE", 1), ("H0_LOW", 1), ("H0_HIGH", 1), ("CONTINUOUS_HOPS", 1),
+    ("APEX_RATE", 1),
     ("N_HOPS", 1), ("TIMEOUT", _N_PHASES), ("TARGETS", 2 * _N_PHASES), ("KP", 2 * _N_PHASES),
     ("KD", 2 * _N_PHASES), ("CONTACT", _N_PHASES),
     # the forward gait (vllsa_gym.forward_gait.ForwardGait; GAIT 0: none)
-    ("GAIT", 1), ("GT_DT", 1), ("GT_G", 1), ("GT_H_E", 1), ("GT_D_E", 1), ("GT_D_R", 1), ("GT_D_0", 1),
-    ("GT_FOOT_RADIUS", 1), ("GT_REACH", 1), ("GT_NEAR", 1), ("GT_CENTRE", 1), ("GT_OBSTACLE_HOP", 1),
+    ("GAIT", 1), ("GT_DT", 1), ("GT_G", 1), ("GT_TRAVEL", 1), ("GT_H_E", 1), ("GT_H_R", 1), ("GT_D_E", 1),
+    ("GT_D_R", 1), ("GT_D_0", 1), ("GT_LANDING_D", 1), ("GT_FOOT_RADIUS", 1), ("GT_REACH", 1), ("GT_NEAR", 1),
+    ("GT_FAR", 1), ("GT_AIM", 1), ("GT_CLEAR_HEIGHT", 1), ("GT_OBSTACLE_HOP", 1), ("GT_FIRST_SPEED", 1),
     # the env
     ("TOLERANCE", 1), ("CMD_LATENCY", 1), ("FB_LATENCY", 1), ("MAX_TICKS", 1), ("W_LIFT", 1),
     ("BOOM", 1), ("BOOM_RADIUS", 1), ("YAW_QPOS", 1), ("OBSTACLE_GEOM", 1), ("ARC_START", 1), ("CLEAR_SITES", 3),
@@ -278,7 +280,7 @@ class NativeTicker:
         put("OB_INERTIA", ctl.observer.inertia.values())
         put("OB_DT", ctl.observer.dt)
         for name in ("h_e_reached", "h_r_reached", "knee_limit", "knee_clear", "wait_ticks", "n_td", "n_settle", "td_depth", "td_rate",
-                     "td_current", "td_load", "arm_rate", "settle_rate"):
+                     "td_current", "td_load", "arm_rate", "settle_rate", "apex_rate"):
             put(name.upper(), getattr(machine, name))
         put("H0_LOW", machine.h_0_low)
         put("H0_HIGH", machine.h_0_high)
@@ -292,8 +294,8 @@ class NativeTicker:
         gait = env.loop.gait
         put("GAIT", gait is not None)
         if gait is not None:
-            for name in ("dt", "g", "h_e", "d_e", "d_r", "d_0", "foot_radius", "reach", "near", "centre",
-                         "obstacle_hop"):
+            for name in ("dt", "g", "travel", "h_e", "h_r", "d_e", "d_r", "d_0", "landing_d", "foot_radius", "reach",
+                         "near", "far", "aim", "clear_height", "obstacle_hop", "first_speed"):
                 put(f"GT_{name.upper()}", getattr(gait, name))
         put("TOLERANCE", env.loop.tolerance)
         put("CMD_LATENCY", env.sim2real.command_latency)

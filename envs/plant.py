@@ -86,6 +86,7 @@ class LegPlant:
         vllsa_connected: False disconnects the spring from the knee (dMD).
         control_dt: control period [s]; a whole number of physics steps.
         obstacle_height: the boom's obstacle height [m] (default the paper's 0.24 m; boom only).
+        knee_side: the boom's mount, ``"trailing"`` (default) or ``"leading"`` (:func:`load_model`; boom only).
         plant_params: named plant constants to apply on top of ``params`` and the compiled model (a fit of
             ``vllsa sysid``, :mod:`vllsa_gym.envs.plant_params`); None: ``params`` and the MJCF as they are.
 
@@ -94,12 +95,13 @@ class LegPlant:
 
     def __init__(self, mount: str = "inplace", params: RobotParams | None = None, vllsa_connected: bool = True,
                  control_dt: float = 1e-3, obstacle_height: float | None = None,
-                 plant_params: PlantParams | None = None):
+                 plant_params: PlantParams | None = None, knee_side: str | None = None):
         self.params = params if params is not None else RobotParams()
         if plant_params is not None:
             self.params = plant_params.robot(self.params)
         self.mount = mount
-        self.model = load_model(mount, knee_range=self.params.leg.knee_range, obstacle_height=obstacle_height)
+        self.model = load_model(mount, knee_range=self.params.leg.knee_range, obstacle_height=obstacle_height,
+                                knee_side=knee_side)
         if plant_params is not None:
             plant_params.apply_model(self.model)
         self.data = mujoco.MjData(self.model)

@@ -6,9 +6,11 @@ For each baseline mode (seed 0, the Python reference tick, which the C kernel eq
 d_place [m] planned at the lift-off, the measured take-off rise v_z = ḣ [m/s], the hip's apex height [m], the
 knee's and the foot's distance to the obstacle's near face at lift-off and at touchdown [m] (negative: before
 it; measured along the obstacle box's axis, as ``LegPlant.beyond_obstacle`` does), and the first thing to
-touch the obstacle (geom, phase, arc).
+touch the obstacle (geom, phase, arc).  With ``--seeds`` it prints the table of the first seed and, per
+mode, a line over all of them: the episodes that clear the obstacle, the hops, the first contacts.
 
-    python scripts/boom_hops.py [--modes dMD cLS cHS VS] [--gait none]
+    python scripts/boom_hops.py [--modes dMD cLS cHS VS] [--gait none] [--seeds 0 1 2 3 4]
+                                [--knee-side leading] [--first-speed 0.5]
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 import vllsa_gym.envs  # noqa: F401  (registers the ids)
 from vllsa_gym.baselines.modes import BASELINES
-from vllsa_gym.forward_gait import STATE_FIELDS
+from vllsa_gym.forward_gait import KNEE_SIDES, STATE_FIELDS
 from vllsa_gym.phases import Phase
 
 BOOM = "vllsa_gym/BoomHop-v0"
@@ -38,13 +40,16 @@ def _near_face_distance(plant, site: int) -> tuple[float, float]:
     return float((p - centre) @ axis + half_depth), float(p[2])
 
 
-def run_mode(mode: str, gait: str | None = "forward") -> tuple[list[dict], dict | None, dict]:
+def run_mode(mode: str, gait: str | None = "forward", seed: int = SEED, first_speed: float | None = None,
+             **env_kwargs) -> tuple[list[dict], dict | None, dict]:
     """One episode of ``mode``: its flights (see the module docstring), its first obstacle contact, its info."""
     b = BASELINES[mode]
-    env = gym.make(BOOM, native_tick=False, gait=gait, **b.env_kwargs)
+    env = gym.make(BOOM, native_tick=False, gait=gait, **b.env_kwargs, **env_kwargs)
     u = env.unwrapped
+    if first_speed is not None:
+        u.loop.gait.first_speed = first_speed
     policy = b.make_policy(env)
-    obs, info = env.reset(seed=SEED, options=b.reset_options)
+    obs, info = env.reset(seed=seed, options=b.reset_options)
     plant, tick_once = u.plant, u._tick
     flights: list[dict] = []
     contact: list[dict] = []
@@ -103,16 +108,41 @@ def table(mode: str, flights: list[dict], contact: dict | None, info: dict) -> s
     return "\n".join(lines)
 
 
+def summary(mode: str, runs: list[tuple[list[dict], dict | None, dict]]) -> str:
+    """One line over seeds: episodes that clear, hops flown, first contacts (geom, phase)."""
+    cleared = sum(bool(info["obstacle_cleared"]) for *_, info in runs)
+    hops = [len(flights) for flights, *_ in runs]
+    contacts = ["none" if c is None else f"{c['geom']} {c['phase']}" for _, c, _ in runs]
+    return f"| {mode} | {cleared}/{len(runs)} | {hops} | {', '.join(contacts)} |"
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not valid; valid: a number > 0 [m/s]")
+    return value
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--modes", nargs="+", default=["dMD", "cLS", "cHS", "VS"], choices=sorted(BASELINES),
                         metavar="MODE", help=f"baseline modes (default: dMD cLS cHS VS; valid: {sorted(BASELINES)})")
     parser.add_argument("--gait", default="forward", choices=("forward", "none"),
                         help="'forward' (default) or 'none' (Fig. 7 alone)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[SEED], help="episode seeds (default: 0)")
+    parser.add_argument("--knee-side", choices=KNEE_SIDES, default=None, help="the boom's mount (default: trailing)")
+    parser.add_argument("--first-speed", type=_positive, default=None,
+                        help="the gait's first push speed [m/s] (default: forward_gait.FIRST_SPEED)")
     args = parser.parse_args(argv)
     gait = None if args.gait == "none" else args.gait
+    kwargs = {} if args.knee_side is None else {"knee_side": args.knee_side}
+    lines = ["| mode | cleared | hops | first contact |", "| --- | --- | --- | --- |"]
     for mode in args.modes:
-        print(table(mode, *run_mode(mode, gait)))
+        runs = [run_mode(mode, gait, seed, args.first_speed, **kwargs) for seed in args.seeds]
+        print(table(mode, *runs[0]))
+        lines.append(summary(mode, runs))
+    if len(args.seeds) > 1:
+        print(f"Seeds {args.seeds}:\n\n" + "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """The boom's forward gait (vllsa_gym.forward_gait): its rules, its bookkeeping, the env keyword, the runtime."""
 
+import dataclasses
 import math
 
 import gymnasium as gym
@@ -8,8 +9,8 @@ import pytest
 
 import vllsa_gym.envs  # noqa: F401  (registers the ids)
 from vllsa_gym.baselines.modes import BASELINES
-from vllsa_gym.forward_gait import (STATE_FIELDS, Course, ForwardGait, check_gait, flight_time, no_slip_path, placement, plan_speed,
-                                    reach, takeoff_window)
+from vllsa_gym.forward_gait import (FIRST_SPEED, STATE_FIELDS, THIGH_RADIUS, Course, ForwardGait, check_gait, flight_time,
+                                    knee_position, leg_window, no_slip_path, plan_speed, reach)
 from vllsa_gym.params import LegParams
 from vllsa_gym.phases import Phase
 from vllsa_gym.vmc import BOOM_GAINS
@@ -22,31 +23,11 @@ COURSE = Course(obstacle_near=1.5, obstacle_depth=0.1, obstacle_height=0.24, foo
 # --------------------------------------------------------------------------- the rules
 
 
-def test_placement_is_the_neutral_point_plus_the_pendulum_correction():
-    assert placement(1.2, 1.2, 0.1, 0.45, G) == pytest.approx(0.06)  # v̂ = v*: the neutral point v̂·T_st/2
-    # 0.5 m/s too fast: the foot h_e/(g·T_st)·0.5 further ahead
-    assert placement(1.5, 1.0, 0.1, 0.45, G) == pytest.approx(0.075 + 0.45 / (G * 0.1) * 0.5)
-    assert placement(1.0, 1.5, 0.1, 0.45, G) < placement(1.0, 1.0, 0.1, 0.45, G)  # too slow: behind it
-
-
-def test_the_pendulum_correction_changes_the_speed_by_the_aimed_amount():
-    # a linear inverted pendulum (height h_e) over a foot Δd ahead of the neutral point for T_st loses
-    # g·Δd·T_st/h_e of speed to first order: the correction term's Δd brings v̂ to v*
-    h_e, t_st, v_hat, v_star = 0.45, 0.08, 1.0, 0.9
-    d_td = placement(v_hat, v_star, t_st, h_e, G)
-    x, v, dt = -d_td, v_hat, 1e-5  # the hip relative to the foot
-    for _ in range(int(round(t_st / dt))):
-        v += G / h_e * x * dt
-        x += v * dt
-    assert v == pytest.approx(v_star, abs=0.02)
-
-
-def test_no_slip_path_moves_with_the_hip_from_the_touchdown_to_d_e():
-    assert no_slip_path(0.1, -0.2, 1.5, 0.0) == 0.1
-    assert no_slip_path(0.1, -0.2, 1.5, 0.1) == pytest.approx(-0.05)
-    assert no_slip_path(0.1, -0.2, 1.5, 1.0) == -0.2  # held at d_e once reached
-    assert no_slip_path(0.1, -0.2, -1.0, 0.5) == 0.1  # never beyond the touchdown's d
-    assert no_slip_path(-0.3, -0.2, 1.0, 0.5) == -0.3  # a foot landed behind d_e stays between the two
+def test_no_slip_path_moves_with_the_hip_and_stops_at_the_reach():
+    assert no_slip_path(0.1, 1.5, 0.0, 0.3) == 0.1
+    assert no_slip_path(0.1, 1.5, 0.1, 0.3) == pytest.approx(-0.05)
+    assert no_slip_path(0.1, 1.5, 1.0, 0.3) == -0.3  # held at the reach behind the hip
+    assert no_slip_path(-0.25, 1.0, 0.01, 0.3) == pytest.approx(-0.26)  # a foot landed behind d_e goes on
 
 
 def test_flight_time_is_the_parabola_root():
@@ -56,40 +37,54 @@ def test_flight_time_is_the_parabola_root():
     assert flight_time(0.3, 1.0, 0.47, G) == pytest.approx(1.0 / G)  # never gets there: the apex
 
 
-def _clears(x_lo, z0, vz, vx, course, d_foot, h_r, samples=4000):
-    """Whether the retracted foot (h_r + radius below the hip, d_foot ahead) stays out of the obstacle box."""
+def test_knee_position_is_on_both_links_on_its_side():
+    leg = LegParams()
+    for side in (1, -1):
+        x, z = knee_position(leg, -0.1, 0.25, side)
+        assert math.hypot(x, z) == pytest.approx(leg.L_T)  # the thigh
+        assert math.hypot(x + 0.1, z - 0.25) == pytest.approx(leg.L_S)  # the shank
+    ahead, behind = knee_position(leg, -0.1, 0.25, 1), knee_position(leg, -0.1, 0.25, -1)
+    assert ahead[0] > 0.2 and ahead[1] == pytest.approx(0.245, abs=0.005)  # a leading knee hangs low, ahead
+    assert behind[0] < -0.3 and abs(behind[1]) < 0.01  # a trailing one is behind, at the hip's height
+
+
+def _clears(x_lo, z0, vz, vx, parts, course, samples=4000):
+    """Whether each part (forward offset, depth below the hip, radius) of a rigid retracted leg stays out of
+    the obstacle box in the flight from x_lo."""
     t = np.linspace(0.0, 2 * vz / G, samples)
-    x = x_lo + vx * t + d_foot
-    bottom = z0 + vz * t - G * t * t / 2 - h_r - course.foot_radius
-    over = (x + course.foot_radius > course.obstacle_near) & (
-        x - course.foot_radius < course.obstacle_near + course.obstacle_depth)
-    return bool(np.all(bottom[over] >= course.obstacle_height)) and bool(over.any())
+    for fwd, depth, radius in parts:
+        x = x_lo + vx * t + fwd
+        bottom = z0 + vz * t - G * t * t / 2 - depth
+        over = (x + radius > course.obstacle_near) & (x - radius < course.obstacle_near + course.obstacle_depth)
+        if not (over.any() and np.all(bottom[over] >= course.obstacle_height)):
+            return False
+    return True
 
 
-def test_takeoff_window_from_the_flight_parabola():
-    z0, vz, vx, h_r, d_foot = 0.465, 2.2, 1.2, 0.25, -0.1
-    clear = COURSE.obstacle_height + h_r + COURSE.foot_radius
-    window = takeoff_window(z0, vz, vx, clear, G, 1.5, 1.6, d_foot, COURSE.foot_radius)
-    assert window is not None
-    lowest, highest = window
-    assert lowest < highest
-    for x_lo in np.linspace(lowest + 1e-3, highest - 1e-3, 7):  # inside: the foot goes over
-        assert _clears(x_lo, z0, vz, vx, COURSE, d_foot, h_r)
-    for x_lo in (lowest - 0.02, highest + 0.02):  # outside: it hits the obstacle
-        assert not _clears(x_lo, z0, vz, vx, COURSE, d_foot, h_r)
-    # its middle is where the apex (vz/g after take-off) lies over the obstacle's centre
-    assert 0.5 * (lowest + highest) == pytest.approx(1.55 - d_foot - vx * vz / G)
-    assert takeoff_window(z0, 0.5, vx, clear, G, 1.5, 1.6, d_foot, 0.02) is None  # too low a hop
-    assert takeoff_window(z0, 1.0, 0.1, clear, G, 1.5, 1.6, d_foot, 0.02) is None  # too slow to pass in time
+@pytest.mark.parametrize("side", [-1, 1])
+def test_leg_window_of_the_retracted_leg(side):
+    leg, d_r, h_r = LegParams(), -0.1, 0.25
+    front, back, clear = leg_window(COURSE, leg, d_r, h_r, side)
+    foot = (d_r, h_r + COURSE.foot_radius, COURSE.foot_radius)
+    knee_fwd, knee_depth = knee_position(leg, d_r, h_r, side)
+    parts = [foot] + ([(knee_fwd, knee_depth + THIGH_RADIUS, THIGH_RADIUS)] if side == 1 else [])
+    assert clear == pytest.approx(COURSE.obstacle_height + max(p[1] for p in parts))
+    assert side == 1 or clear == pytest.approx(0.51)  # trailing: the foot's, 0.24 + h_r + radius
+    # a flight whose apex is over the window's middle, high and long enough, clears with every low part
+    z0, vz = 0.47, 2.3
+    vx = 2.0
+    x_lo = 0.5 * (front + back) - vx * vz / G
+    assert _clears(x_lo, z0, vz, vx, parts, COURSE)
+    assert not _clears(x_lo - 0.5, z0, vz, vx, parts, COURSE)  # half a metre early: onto the obstacle
 
 
-def test_plan_speed_puts_the_predicted_takeoff_in_the_middle_of_the_window():
-    x_td, v_hat, t_st, t_fl, vz, d_foot, centre = 0.9, 2.0, 0.1, 0.4, 2.2, -0.1, 1.55
+def test_plan_speed_puts_the_obstacle_hops_apex_over_the_aim():
+    x_td, v_in, t_c, t_push, t_fl, vz, aim = 0.4, 1.2, 0.12, 0.15, 0.38, 2.0, 1.65
     for hops_left in (1, 2):
-        v = plan_speed(x_td, v_hat, t_st, t_fl, vz, hops_left, d_foot, centre, G)
-        predicted = x_td + (v_hat + v) / 2 * t_st + (hops_left - 1) * v * (t_fl + t_st)
-        assert predicted == pytest.approx(centre - d_foot - v * vz / G)
-    assert plan_speed(1.6, 2.0, t_st, t_fl, vz, 1, d_foot, centre, G) == 0.0  # past it: stop
+        v = plan_speed(x_td, v_in, t_c, t_push, t_fl, vz, hops_left, aim, G)
+        takeoff = x_td + v_in * t_c + v * t_push + (hops_left - 1) * v * (t_fl + t_c + t_push)
+        assert takeoff + v * vz / G == pytest.approx(aim)
+    assert plan_speed(1.7, v_in, t_c, t_push, t_fl, vz, 1, aim, G) == 0.0  # past it: stop
 
 
 def test_reach_is_the_stretched_leg_at_h_e():
@@ -103,61 +98,89 @@ def test_reach_is_the_stretched_leg_at_h_e():
 # --------------------------------------------------------------------------- the gait's bookkeeping
 
 
-def _gait(obstacle_hop=3):
-    return ForwardGait(BOOM_GAINS, LegParams(), COURSE, obstacle_hop, 1e-3)
+def _gait(obstacle_hop=3, travel=-1):
+    return ForwardGait(BOOM_GAINS, LegParams(), dataclasses.replace(COURSE, travel=travel), obstacle_hop, 1e-3)
+
+
+def test_the_gait_works_along_the_travel_whatever_the_mount():
+    # the boom's gains put the foot behind the hip with the knee trailing (d_e > 0 along the leg's x, which
+    # points to the knee); a leading knee has them negated (the env's knee_side="leading")
+    mirrored = dataclasses.replace(BOOM_GAINS, d_0=-BOOM_GAINS.d_0, d_e=-BOOM_GAINS.d_e, d_r=-BOOM_GAINS.d_r)
+    trailing = _gait(travel=-1)
+    leading = ForwardGait(mirrored, LegParams(), dataclasses.replace(COURSE, travel=1), 3, 1e-3)
+    assert BOOM_GAINS.d_e == 0.2 and trailing.d_e == leading.d_e == -0.2  # along the travel: behind the hip
+    for gait, s in ((trailing, -1), (leading, 1)):  # the same plan from mirrored encoders
+        gait.on_jump(100)
+        gait.on_phase(Phase.RETRACTION, 200, s * -0.2, 0.445, 0.0, 2.0)
+    assert trailing.v_hat == leading.v_hat == pytest.approx(2.0)
+    dd_t, dh_t = trailing.offsets(Phase.EXTEND_BACK, 300)
+    dd_l, dh_l = leading.offsets(Phase.EXTEND_BACK, 300)
+    assert dd_t == -dd_l and dh_t == dh_l == 0.0
 
 
 def test_gait_sweeps_speeds_and_position_from_the_events():
     gait = _gait()
+    s = gait.travel  # the leg's d = s · d along the travel
     gait.on_jump(100)
-    assert gait.offset(Phase.EXTENSION, 150) == 0.0  # the first push-off: Fig. 7's set-point
-    gait.on_phase(Phase.RETRACTION, 200, -0.2, 0.445, -2.0, 2.0)  # lift-off after 0.1 s, the foot 0.2 m back
-    assert gait.v_hat == pytest.approx(2.0)  # (d_0 − d_lo)/T_st
-    assert gait.x_hat == pytest.approx(0.2)
-    assert gait.offset(Phase.RETRACTION, 210) == 0.0  # Fig. 7's d_r while retracting
-    assert gait.offset(Phase.EXTEND_BACK, 300) == pytest.approx(gait.d_place - BOOM_GAINS.d_e)
-    assert abs(gait.d_place) <= gait.reach
-    gait.on_phase(Phase.LANDING, 500, 0.25, 0.44, -2.0, -1.0)  # touchdown after a 0.3 s flight
-    assert gait.x_hat == pytest.approx(0.2 + 2.0 * 0.3)
-    v = 0.5 * (gait.v_hat + gait.v_star)
-    assert BOOM_GAINS.d_e + gait.offset(Phase.LANDING, 520) == pytest.approx(0.25 - v * 0.02)  # no-slip path
-    assert BOOM_GAINS.d_e + gait.offset(Phase.EXTENSION, 2000) == pytest.approx(BOOM_GAINS.d_e)
+    d_lo = -0.1
+    assert gait.offsets(Phase.EXTENSION, 150) == (pytest.approx(s * (gait.d_0 - FIRST_SPEED * 0.05 - gait.d_e)), 0.0)
+    gait.on_phase(Phase.RETRACTION, 200, s * d_lo, 0.445, 0.0, 2.0)  # lift-off after a 0.1 s push
+    assert gait.v_hat == pytest.approx(1.0)  # (d_0 − d_lo)/T_push
+    assert gait.x_hat == pytest.approx(0.1)
+    assert gait.offsets(Phase.RETRACTION, 210) == (0.0, 0.0)  # Fig. 7's r_r while retracting
+    assert gait.d_place == pytest.approx(gait.d_0 + 1.0 * 0.1)  # no compression yet: the push's time
+    assert gait.offsets(Phase.EXTEND_BACK, 300) == (pytest.approx(s * (gait.d_place - gait.d_e)), 0.0)
+    gait.on_phase(Phase.LANDING, 500, s * 0.1, 0.44, 0.0, -1.0)  # touchdown after a 0.3 s flight
+    assert gait.x_hat == pytest.approx(0.1 + 1.0 * 0.3)
+    dd, _ = gait.offsets(Phase.LANDING, 520)  # the compression's no-slip path at the incoming speed
+    assert gait.d_0 + s * dd == pytest.approx(0.1 - 1.0 * 0.02)
+    gait.on_phase(Phase.EXTENSION, 600, s * -0.01, 0.306, 0.0, 0.0)  # crouched after 0.1 s
+    assert gait.state[STATE_FIELDS.index("t_c")] == pytest.approx(0.1)
+    assert gait.x_hat == pytest.approx(0.4 + 0.11)  # plus the compression's sweep
+    dd, _ = gait.offsets(Phase.EXTENSION, 650)  # the push's no-slip path at v*
+    assert gait.d_e + s * dd == pytest.approx(-0.01 - gait.v_star * 0.05)
     gait.on_phase(Phase.STANCE, 2100, 0.0, 0.3, 0.0, 0.0)
-    assert gait.offset(Phase.LANDING, 2200) == 0.0
+    assert gait.offsets(Phase.LANDING, 2200) == (0.0, 0.0)
 
 
-def test_a_lift_off_at_the_stances_first_tick_counts_one_tick():
+def test_a_lift_off_at_the_pushs_first_tick_counts_one_tick():
     gait = _gait()
     gait.on_jump(50)
-    gait.on_phase(Phase.RETRACTION, 50, -0.001, 0.445, 0.0, 0.5)
-    assert gait.state[STATE_FIELDS.index("t_st")] == 1e-3
+    gait.on_phase(Phase.RETRACTION, 50, gait.travel * -0.001, 0.445, 0.0, 0.5)
+    assert gait.state[STATE_FIELDS.index("t_push")] == 1e-3
     assert gait.v_hat == pytest.approx(1.0) and math.isfinite(gait.d_place)
 
 
-def test_the_plan_aims_the_obstacle_hop_at_its_window_and_stops_after_it():
+def test_the_obstacle_hop_retracts_at_once_holds_the_tuck_and_stops_after_it():
     gait = _gait(obstacle_hop=2)
+    s = gait.travel
     gait.on_jump(0)
-    gait.on_phase(Phase.RETRACTION, 100, -0.2, 0.445, -2.0, 2.2)
-    window = gait.window()
-    assert window is not None and window[0] < gait.centre - gait.d_r - gait.v_star * 2.2 / G < window[1]
-    gait.on_phase(Phase.LANDING, 500, 0.1, 0.44, -1.0, -1.0)
-    gait.on_phase(Phase.RETRACTION, 600, -0.2, 0.445, -2.0, 2.2)  # the obstacle hop's take-off
-    assert gait.v_star == 0.0  # brake after it
+    gait.on_phase(Phase.RETRACTION, 100, s * -0.2, 0.445, 0.0, 2.2)
+    assert not gait.retracts_at_once() and gait.v_star > 0.0  # hop 1 waits for the slider; v* aims hop 2
+    gait.on_phase(Phase.LANDING, 500, s * 0.1, 0.44, 0.0, -1.0)
+    gait.on_phase(Phase.EXTENSION, 600, s * 0.0, 0.306, 0.0, 0.0)
+    gait.on_phase(Phase.RETRACTION, 700, s * -0.2, 0.445, 0.0, 2.2)  # the obstacle hop's take-off
+    assert gait.retracts_at_once() and gait.v_star == 0.0  # no wait in it; brake after it
+    assert gait.holding(701)
+    assert gait.offsets(Phase.EXTEND_BACK, 701) == (pytest.approx(s * (gait.d_r - gait.d_e)),
+                                                    pytest.approx(BOOM_GAINS.h_r - BOOM_GAINS.h_e))
+    falls = next(t for t in range(701, 2000) if not gait.holding(t))  # the hip below the clear height, or past
+    assert gait.offsets(Phase.EXTEND_BACK, falls)[1] == 0.0  # then it extends to land
 
 
-def test_the_placement_stays_short_of_the_obstacle():
-    gait = _gait(obstacle_hop=1)  # this hop's landing brakes (v* = 0): the foot far ahead
+def test_the_placement_puts_the_crouch_under_the_hip_and_stays_short_of_the_obstacle():
+    gait = _gait(obstacle_hop=1)  # this hop brakes (v* = 0)
+    s = gait.travel
     gait.on_jump(0)
-    gait.state[STATE_FIELDS.index("x_hat")] = 1.2  # the hip 1.2 m along at the jump
-    gait.on_phase(Phase.RETRACTION, 100, -0.1, 0.445, -1.0, 0.3)  # 1 m/s, a low hop: lands at 1.33 m
+    gait.state[STATE_FIELDS.index("x_hat")] = 1.4  # the hip 1.4 m along at the jump
+    gait.on_phase(Phase.RETRACTION, 100, s * -0.05, 0.445, 0.0, 0.3)  # 0.5 m/s, a low hop: lands at 1.47 m
     x_td = gait.x_hat + gait.v_hat * flight_time(0.465, 0.3, BOOM_GAINS.h_e + COURSE.foot_radius, G)
-    assert x_td == pytest.approx(1.3 + 0.3 / G)
-    assert placement(gait.v_hat, gait.v_star, 0.1, BOOM_GAINS.h_e, G) > gait.d_place  # held back ...
-    assert gait.d_place == pytest.approx(COURSE.obstacle_near - COURSE.foot_radius - x_td)  # ... at the near face
+    assert gait.d_place == pytest.approx(COURSE.obstacle_near - COURSE.foot_radius - x_td)  # held at the face
+    assert gait.d_place < gait.d_0 + gait.v_hat * 0.1
     gait.state[STATE_FIELDS.index("x_hat")] = 0.0
-    gait.on_phase(Phase.RETRACTION, 200, -0.1, 0.445, -1.0, 0.3)  # far from it: the reach bounds it alone
-    assert gait.d_place == pytest.approx(min(placement(gait.v_hat, gait.v_star, gait.state[4], 0.45, G),
-                                             gait.reach))
+    gait.on_phase(Phase.RETRACTION, 200, s * -0.05, 0.445, 0.0, 0.3)  # far from it: v̂·T_c ahead of d_0
+    t_c = gait.state[STATE_FIELDS.index("t_c")]
+    assert gait.d_place == pytest.approx(min(gait.d_0 + gait.v_hat * t_c, gait.reach))
 
 
 @pytest.mark.parametrize("kwargs,match", [
@@ -165,6 +188,8 @@ def test_the_placement_stays_short_of_the_obstacle():
     (dict(obstacle_height=float("nan")), "obstacle_height"),
     (dict(foot_radius=-0.01), "foot_radius"),
     (dict(obstacle_near="far"), "obstacle_near"),
+    (dict(travel=0), r"Course.travel=0 is not valid; valid: -1 \(the knee trails\) or 1"),
+    (dict(travel=True), "Course.travel=True"),
 ])
 def test_bad_course_values_are_errors(kwargs, match):
     values = dict(obstacle_near=1.5, obstacle_depth=0.1, obstacle_height=0.24, foot_radius=0.02) | kwargs
@@ -216,8 +241,8 @@ def test_each_mode_progresses_forward_along_the_arc(mode):
     assert len(lift_offs) >= 2
     t = trace["t"]
     arc_at = [trace["arc"][np.searchsorted(t, tick * 1e-3 - 1e-9)] for tick in lift_offs[:2]]
-    assert 0.1 < arc_at[0] < arc_at[1]  # the hip runs forward over the first stance and the first hop
-    assert info["arc"] > 0.1
+    assert 0.0 < arc_at[0] < arc_at[1]  # the hip runs forward over the first push and the first hop
+    assert arc_at[1] - arc_at[0] > 0.3 and info["arc"] > 0.5
     gait = env.loop.gait
     assert gait.lift_offs == len(lift_offs)
 
@@ -251,8 +276,8 @@ def test_the_runtime_runs_the_same_gait():
         bus.shutdown()
     gait = runtime.loop.gait
     assert plain.loop.gait is None
-    same = ("dt", "g", "h_e", "d_e", "d_r", "d_0", "foot_radius", "reach", "clear_height", "near", "far", "centre",
-            "obstacle_hop")
+    same = ("dt", "g", "travel", "h_e", "h_r", "d_e", "d_r", "d_0", "landing_d", "foot_radius", "reach", "front", "back",
+            "aim", "clear_height", "near", "far", "obstacle_hop", "first_speed")
     assert {k: getattr(gait, k) for k in same} == {k: getattr(env_gait, k) for k in same}
 
 

@@ -418,27 +418,31 @@ def _obstacle_x(plant, site):
 
 def test_the_obstacle_is_cleared_only_when_the_whole_leg_is_past_its_far_face():
     # A policy once earned the clearance with its hip just past the far face (arc 1.601 m) while its trailing
-    # foot then hit the obstacle: the foot, the knee and the hip box must all be beyond it.
+    # foot then hit the obstacle: the foot, the knee and the hip box must all be beyond it.  On the boom the knee
+    # trails the hip (knee_side="trailing"): with the leg swung back it is the last part past the face.
     plant = gym.make("vllsa_gym/BoomHop-v0").unwrapped.plant
     m, d, i = plant.model, plant.data, plant.idx
     far_face = 0.10  # the box's near face at x = 0 of its frame, 0.10 m deep
     mujoco.mj_resetDataKeyframe(m, d, i.home_key)
-    d.qpos[i.hip_qpos] -= 0.3  # swing the leg back: the foot trails the hip
-    first, hip_only_checked = None, False
-    for arc in np.arange(1.55, 2.0, 0.002):
+    d.qpos[i.hip_qpos] += 0.3  # swing the leg back (the leg's x points against the travel): the foot trails
+    first, hip_only_checked, foot_checked = None, False, False
+    for arc in np.arange(1.55, 2.2, 0.002):
         d.qpos[i.yaw_qpos] = arc / 2.0
         mujoco.mj_kinematics(m, d)
         hip, knee, foot = (_obstacle_x(plant, s) for s in (i.hip_site, i.knee_site, i.foot_site))
-        assert foot < hip  # the posture trails
+        assert knee < foot < hip  # the posture trails, the knee last
         if hip > far_face and not hip_only_checked:
             assert not plant.beyond_obstacle()  # the hip alone is past: not cleared
             hip_only_checked = True
+        if foot - plant.foot_radius > far_face and not foot_checked:
+            assert not plant.beyond_obstacle()  # hip and foot past, the knee not: not cleared
+            foot_checked = True
         if plant.beyond_obstacle() and first is None:
             first = (hip, knee, foot)
-    assert first is not None
+    assert first is not None and hip_only_checked and foot_checked
     hip, knee, foot = first
-    assert foot - plant.foot_radius > far_face and foot - plant.foot_radius < far_face + 0.01  # the foot is the last
-    assert hip - 0.06 > far_face + 0.05 and knee - 0.03 > far_face
+    assert far_face < knee - 0.03 < far_face + 0.01  # the knee (less the thigh capsule's radius) is the last
+    assert hip - 0.06 > far_face + 0.05 and foot - plant.foot_radius > far_face
 
 
 def test_no_obstacle_is_never_cleared():
@@ -447,15 +451,17 @@ def test_no_obstacle_is_never_cleared():
 
 
 @pytest.mark.parametrize("native_tick", [False, True])
-@pytest.mark.parametrize("arc, cleared", [(1.65, False), (1.72, True)])
+@pytest.mark.parametrize("arc, cleared", [(1.70, False), (1.90, False), (1.97, True)])
 def test_the_env_reports_the_obstacle_cleared_once_the_leg_is_past_it(native_tick, arc, cleared):
-    # The leg crouched just beyond the far face (1.6 m of arc): at 1.65 m the hip and the foot are past it but
-    # the hip's housing still spans the face from above; at 1.72 m all of the leg is beyond. The hip's arc
-    # alone (the rule before) called both cleared. One tick: the leg does not move on.
+    # The leg crouched beyond the far face (1.6 m of arc), the boom raised 0.25 m so that no part touches the
+    # obstacle: at 1.70 m the hip and the foot are past it but the trailing knee, 0.31 m behind the hip, is
+    # before it; at 1.90 m it is over it; at 1.97 m all of the leg is beyond. The hip's arc alone (the rule
+    # before) called each cleared. One tick: the leg does not move on.
     env = gym.make("vllsa_gym/BoomHop-v0", action_mode="binary", native_tick=native_tick, decimation=1).unwrapped
     env.reset(seed=0)
     d = env.plant.data
     d.qpos[env.plant.idx.yaw_qpos] = arc / 2.0  # the hip at that arc, crouched for the jump
+    d.qpos[env.plant.idx.pitch_qpos] = math.asin(0.25 / 2.0)  # 0.25 m up: the thigh above the obstacle
     mujoco.mj_forward(env.plant.model, d)
     *_, info = env.step(1)
     assert not info["collided"]

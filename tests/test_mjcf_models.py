@@ -201,6 +201,15 @@ def test_free_boom_drop_stays_finite_and_settles():
     assert np.abs(data.qvel).max() < _REST_SPEED
 
 
+@pytest.mark.parametrize("kwargs,match", [
+    (dict(name="boom", knee_side="behind"), r"knee_side='behind' is not valid; valid: one of \['trailing', 'leading'\]"),
+    (dict(name="inplace", knee_side="trailing"), r"knee_side='trailing' is not valid for the 'inplace' scene"),
+])
+def test_bad_knee_side(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        load_model(**kwargs)
+
+
 def test_boom_course():
     model = load_model("boom")
     idx = ModelIndices.from_model(model)
@@ -208,8 +217,13 @@ def test_boom_course():
     assert data.qpos[idx.yaw_qpos] == 0.0 and data.qpos[idx.pitch_qpos] == 0.0
     hip = data.site_xpos[idx.hip_site]
     np.testing.assert_allclose(hip, [0.0, -models.BOOM_RADIUS, models.BOOM_PIVOT_HEIGHT], atol=1e-12)
-    # the leg's forward (hip x) is the tangent of increasing yaw
-    np.testing.assert_allclose(data.site_xmat[idx.hip_site].reshape(3, 3)[:, 0], [1.0, 0.0, 0.0], atol=1e-12)
+    # the leg's x (the knee's side) is the tangent against increasing yaw: the knee trails; knee_side="leading"
+    # turns the clamp back
+    np.testing.assert_allclose(data.site_xmat[idx.hip_site].reshape(3, 3)[:, 0], [-1.0, 0.0, 0.0], atol=1e-12)
+    leading = load_model("boom", knee_side="leading")
+    lead_data = _home(leading, ModelIndices.from_model(leading))
+    np.testing.assert_allclose(lead_data.site_xmat[idx.hip_site].reshape(3, 3)[:, 0], [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(lead_data.site_xpos[idx.hip_site], hip, atol=1e-12)  # the same hip, turned
     face = data.site_xpos[model.site("obstacle_face").id]
     assert math.hypot(face[0], face[1]) == pytest.approx(models.BOOM_RADIUS, abs=1e-12)
     angle = math.atan2(face[0], -face[1])  # from the start direction (0, -1), positive with yaw

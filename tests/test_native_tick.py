@@ -11,6 +11,7 @@ import pytest
 import vllsa_gym.envs  # noqa: F401  (registers the ids)
 from vllsa_gym.envs import native_tick
 from vllsa_gym.envs.action_modes import ACTION_MODES
+from vllsa_gym.baselines.modes import BASELINES
 from vllsa_gym.envs.models import BOOM_RADIUS, KNEE_RANGE_RETRACT
 from vllsa_gym.envs.sim2real import DelayLine, Sim2RealOptions
 
@@ -108,8 +109,9 @@ def test_kernel_draws_the_noise_the_python_tick_draws():
 
 @pytest.mark.slow
 def test_kernel_equals_the_python_tick_over_whole_hops():
-    # seed 1: an episode with two landings before its end (the boom's episodes end in the third hop's flight)
-    log = assert_same(BOOM, steps=150, seed=1, **RETRACT, action_mode="binary", decimation=7, gait=None)
+    # started 1.5 m further back: an episode with two landings before its end (from the start, the boom's
+    # episodes end on the obstacle in the second or third hop)
+    log = assert_same(BOOM, steps=200, seed=1, arc=-1.5, action_mode="binary", decimation=7, gait=None)
     lifts = max((entry[-1]["hop_lifts"] for entry in log), key=len)  # of the episode with the most hops
     assert len(lifts) >= 2 and min(lifts) > 0.05  # landings, with their lifts, went through the kernel
     log = assert_same(INPLACE, steps=100, action_mode="levels", decimation=33)
@@ -146,11 +148,33 @@ def test_kernel_equals_the_python_tick_without_settling():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("arc", [1.0, 1.75, 0.9])  # collision mid-hop; past the obstacle; over it, then onto it
+@pytest.mark.parametrize("arc", [1.25, 1.75])  # collision mid-hop; past the obstacle
 def test_kernel_equals_the_python_tick_at_the_obstacle(arc):
-    log = assert_same(BOOM, steps=40, arc=arc, **RETRACT, action_mode="binary", max_time=3.0)
+    log = assert_same(BOOM, steps=40, arc=arc, action_mode="binary", max_time=3.0)
     steps = [entry for entry in log if len(entry) == 5]
     assert any(info["collided"] or info["obstacle_cleared"] for *_, info in steps)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["cHS", "VS"])
+def test_kernel_equals_the_python_tick_over_the_obstacle(mode):
+    # a whole boom episode of a baseline that clears the obstacle: the obstacle hop's plan, its tuck held over
+    # the obstacle (the gait's Δh), VS's retraction at once in it, the whole-leg rule's "cleared"
+    b = BASELINES[mode]
+    runs = []
+    for native in (False, True):
+        env = make(BOOM, native, **b.env_kwargs)
+        policy = b.make_policy(env)
+        obs, info = env.reset(seed=0, options=b.reset_options)
+        steps = [(obs.tobytes(), info)]
+        done = False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+            steps.append((obs.tobytes(), reward, terminated, truncated, info))
+            done = terminated or truncated
+        runs.append((steps, internal_state(env)))
+    assert runs[0] == runs[1]
+    assert runs[0][0][-1][-1]["obstacle_cleared"] and len(runs[0][0][-1][-1]["hop_lifts"]) >= 2
 
 
 def test_kernel_equals_the_python_tick_on_a_fall():

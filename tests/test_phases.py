@@ -202,7 +202,7 @@ def test_outputs_per_phase(gains):
         P.EXTENSION: (gains.r_e, gains.track, True, True),
         P.RETRACTION: (gains.r_r, gains.track, False, False),
         P.EXTEND_BACK: (gains.r_e, gains.track, False, True),
-        P.LANDING: (gains.r_e, gains.landing, True, True),
+        P.LANDING: (gains.r_0 if gains.continuous_hops else gains.r_e, gains.landing, True, True),
         P.STANCE: (gains.r_0, gains.landing, True, gains.stance_high_stiffness),
     }
     for phase, (r_d, g, contact, high) in table.items():
@@ -289,14 +289,35 @@ def test_bad_detector():
         PhaseDetectorParams(settle_time=0.0)
 
 
-def test_continuous_hops_push_off_again_at_the_bottom_of_the_landing():
-    gains = dataclasses.replace(IN_PLACE_GAINS, continuous_hops=True)
-    h, h_dot, theta_K = measured(hop_profile())
+def test_continuous_hops_land_toward_r_0_and_jump_once_crouched():
+    """Every continuous hop is the jump from r_0: LANDING tracks r_0 and EXTENSION starts at h <= h_0 +
+    stance_tol, while the leg is still shortening (not at the bottom of the compression, ḣ >= 0, the rule
+    before)."""
+    gains = dataclasses.replace(IN_PLACE_GAINS, continuous_hops=True, h_0=0.40)
+    assert HopPhaseMachine(gains).target_t[P.LANDING] == gains.r_0
+    h, h_dot, theta_K = measured(hop_profile(land_to=0.42))  # compresses through 0.43 to its bottom at 0.42
     single = HopPhaseMachine(gains, dt=DT, n_hops=2, detector=JOINTS_ONLY, leg=FLEXION_LEG)
     run(single, h, h_dot, theta_K)
     seq = [(e.phase, e.cause) for e in single.events]
     landing = seq.index((P.LANDING, "touchdown"))
-    assert seq[landing + 1] == (P.EXTENSION, "rebound")
+    assert seq[landing + 1] == (P.EXTENSION, "crouched")
     tick = single.events[landing + 1].tick
-    assert h_dot[tick] >= 0.0 > min(h_dot[single.events[landing].tick:tick])  # the first tick it stops shortening
+    assert h[tick] <= gains.h_0 + single.detector.stance_tol < h[tick - 1]  # the first tick it is crouched
+    assert h_dot[tick] < 0.0  # still compressing
 
+
+def test_the_retraction_wait_ends_at_the_flights_apex():
+    """The slider wait of RETRACTION ends by the apex predicted at its entry, t = ḣ/g, if the bound is later."""
+    h, h_dot, theta_K = measured(hop_profile())
+    never = [False] * len(h)  # the slider never arrives
+    late = HopPhaseMachine("in_place", dt=DT, detector=dataclasses.replace(JOINTS_ONLY, retraction_timeout=5.0),
+                           leg=FLEXION_LEG)
+    run(late, h, h_dot, theta_K, ready=never)
+    entry = next(e.tick for e in late.events if e.phase == P.RETRACTION)
+    apex = math.ceil(h_dot[entry] / (9.81 * DT) - 1e-9)
+    assert apex > 1 and late.state[STATE_FIELDS.index("release_by")] == entry + apex
+    soon = HopPhaseMachine("in_place", dt=DT, detector=dataclasses.replace(JOINTS_ONLY, retraction_timeout=0.01),
+                           leg=FLEXION_LEG)
+    run(soon, h, h_dot, theta_K, ready=never)
+    entry = next(e.tick for e in soon.events if e.phase == P.RETRACTION)
+    assert apex > 10 and soon.state[STATE_FIELDS.index("release_by")] == entry + 10  # the bound first: 10 ticks

@@ -7,7 +7,7 @@ import os
 import subprocess
 import sys
 
-from vllsa_gym.baselines.reproduction import NOT_VARIED, VARIANTS, Claim, sensitivity_table
+from vllsa_gym.baselines.reproduction import BOOM_ONLY, NOT_VARIED, VARIANTS, Claim, sensitivity_table
 
 
 def _claim(name: str, holds: bool) -> Claim:
@@ -36,7 +36,11 @@ def test_variants_are_valid_env_keywords():
     import vllsa_gym.envs  # noqa: F401
 
     for _, kwargs in VARIANTS:
-        gym.make("vllsa_gym/InPlaceHop-v0", **kwargs).close()
+        boom_only = set(kwargs) <= set(BOOM_ONLY)
+        if not boom_only:
+            gym.make("vllsa_gym/InPlaceHop-v0", **kwargs).close()
+        gym.make("vllsa_gym/BoomHop-v0", **kwargs).close()
+    assert any(set(kwargs) <= set(BOOM_ONLY) for _, kwargs in VARIANTS)  # the boom's mount is one
 
 
 def test_reproduce_writes_report_and_json_where_asked_and_nothing_in_the_cwd(tmp_path):
@@ -57,7 +61,10 @@ def test_reproduce_writes_report_and_json_where_asked_and_nothing_in_the_cwd(tmp
     assert set(data["variants"]) == {label for label, _ in VARIANTS}
     assert data["variants"]["24 V bus"]["env_kwargs"] == {"joint_motor": {"V_bus": 24.0}}
     # each variant ran the bench in its own folder under --out
-    assert (out / "episodes.jsonl").exists() and len(list(out.glob("variant*/episodes.jsonl"))) == len(VARIANTS)
+    # (a variant of the boom's alone runs nothing here: the in-place claims are the default's)
+    in_place_variants = [kw for _, kw in VARIANTS if not set(kw) <= set(BOOM_ONLY)]
+    assert (out / "episodes.jsonl").exists() and len(list(out.glob("variant*/episodes.jsonl"))) == len(in_place_variants)
+    assert data["variants"]["knee leading on the boom"]["held"] == data["held"]
     # the default report path is inside --out
     done = subprocess.run([*cmd[:cmd.index("--report")], "--no-progress"], cwd=cwd, env=env, capture_output=True,
                           text=True, timeout=600)

@@ -39,7 +39,7 @@ def test_gain_sets_hold_the_paper_values():
     assert (a.track.kp, a.track.kd, a.landing.kp, a.landing.kd) == ((100, 2000), (10, 20), (100, 200), (10, 10))
     assert (a.r_e, a.r_r) == ((0.0, 0.500), (0.0, 0.255))
     assert (b.track.kp, b.track.kd, b.landing.kp, b.landing.kd) == ((800, 800), (5, 5), (300, 300), (10, 10))
-    assert (b.r_e, b.r_r) == ((-0.200, 0.450), (-0.100, 0.250))  # paper 200 / 100 mm, our d forward
+    assert (b.r_e, b.r_r) == ((0.200, 0.450), (0.100, 0.250))  # paper 200 / 100 mm as they stand (knee trailing)
     assert a.h_0 < a.h_e and b.h_0 < b.h_e
     assert gain_set("boom") is BOOM_GAINS and set(GAIN_SETS) == {"in_place", "boom"}
 

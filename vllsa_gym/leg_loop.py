@@ -18,7 +18,7 @@ mirrors it.  Around :class:`~vllsa_gym.hop_controller.HopController` it holds:
   (The paper's VS robot, Sec. V: "in the air, the robot waits for the change to
   low stiffness to ease the leg retraction".  A target decided before h_e was
   reached is the extension's stiffness, not the retraction's; see docs/model.md.)
-* the gait (optional, :class:`~vllsa_gym.forward_gait.ForwardGait`, the boom's): its Δd on the forward
+* the gait (optional, :class:`~vllsa_gym.forward_gait.ForwardGait`, the boom's): its (Δd, Δh) on the
   set-point of the phase the tick starts in (added to the decision's, as the decision's offsets are), and the
   phase events it plans on, with the foot state the controller measured at that tick;
 * the bookkeeping: the tick count since the reset, the phase events as
@@ -171,8 +171,10 @@ class LegLoop:
         if gait is None:
             return ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), (off_d, off_h),
                             current_hip, current_knee)
-        off_d = off_d + gait.offset(phase, tick)
-        out = ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, self.ready(slider_x), (off_d, off_h),
+        gait_d, gait_h = gait.offsets(phase, tick)
+        off_d, off_h = off_d + gait_d, off_h + gait_h
+        ready = self.ready(slider_x) or gait.retracts_at_once()
+        out = ctl.tick(theta_H, theta_K, dtheta_H, dtheta_K, slider_x, ready, (off_d, off_h),
                        current_hip, current_knee)
         entered = machine.phase
         if entered != phase:

@@ -11,9 +11,9 @@ EXTENSION     r_e       track     yes      high        h ≥ h_e − reach_tol
 RETRACTION    r_r (*)   track     no       low         h ≤ h_r + reach_tol, or
                                                        θ_K ≥ θ_K,max − margin
 EXTEND_BACK   r_e       track     no       high        touchdown detected
-LANDING       r_e       landing   yes      high        settled (|ḣ| small for a while); with
-                                                       ``continuous_hops`` and hops left, at the
-                                                       bottom of the compression (ḣ ≥ 0) → EXTENSION
+LANDING       r_e (***) landing   yes      high        settled (|ḣ| small for a while); with
+                                                       ``continuous_hops`` and hops left, once
+                                                       crouched (h ≤ h_0 + stance_tol) → EXTENSION
 STANCE        r_0       landing   yes      (**)        settled at r_0 → next hop,
                                                        terminal after n_hops
 ============  ========  ========  =======  ==========  ==========================
@@ -22,8 +22,12 @@ STANCE        r_0       landing   yes      (**)        settled at r_0 → next h
 retracts (Sec. V, t_JL^VS ≈ t_JL^cHS + t_HS→LS).  ``update`` takes a
 ``stiffness_ready`` flag; until it has been true once in RETRACTION, or the
 retraction bound has passed (the wait's limit, derived from the slider model:
-``PhaseDetectorParams.retraction_timeout``), the target stays r_e (hold
+``PhaseDetectorParams.retraction_timeout``), or the flight's apex has come
+(predicted at the phase's entry from the rise ḣ, t_apex = ḣ/g: a tuck after the
+apex no longer lifts the foot over anything), the target stays r_e (hold
 extended).  The default True retracts at once.
+(***) r_0 with ``continuous_hops``: every jump starts from the crouch, as the
+first one from rest does (the paper's event-triggered cycle, docs/model.md).
 (**) ``HopGainSet.stance_high_stiffness``.  EXTENSION, RETRACTION,
 EXTEND_BACK and LANDING also leave for the next phase after a timeout (a
 safety net, cause ``"timeout"``); INITIAL and STANCE wait indefinitely.
@@ -109,11 +113,13 @@ class PhaseEvent(NamedTuple):
 
 
 _NEVER = 2**62  # deadline tick of a phase without timeout
-STATE_FIELDS = ("tick", "phase", "start", "deadline", "hops", "td_n", "settle_n", "armed", "released")
+STATE_FIELDS = ("tick", "phase", "start", "deadline", "hops", "td_n", "settle_n", "armed", "released",
+                "release_by")
 """Slots of :attr:`HopPhaseMachine.state` (float64): ticks since the reset, the phase (int value), its entry
-tick, the tick of its timeout, EXTENSIONs entered, touchdown and settle confirmations in a row, and the
-flags "touchdown detector armed" and "retraction released".  The C kernel keeps the same slots."""
-_TICK, _PHASE, _START, _DEADLINE, _HOPS, _TD_N, _SETTLE_N, _ARMED, _RELEASED = range(len(STATE_FIELDS))
+tick, the tick of its timeout, EXTENSIONs entered, touchdown and settle confirmations in a row, the flags
+"touchdown detector armed" and "retraction released", and the tick by which RETRACTION releases the tuck
+(the retraction bound or the flight's apex, whichever comes first).  The C kernel keeps the same slots."""
+_TICK, _PHASE, _START, _DEADLINE, _HOPS, _TD_N, _SETTLE_N, _ARMED, _RELEASED, _RELEASE_BY = range(len(STATE_FIELDS))
 TOUCHDOWN_DETECTORS = ("current", "joints")
 """Values of :attr:`PhaseDetectorParams.touchdown`: from the motor current and the joints (default), or from the
 joints alone (the detector before)."""
@@ -246,10 +252,11 @@ class HopPhaseMachine:
         self.td_load = det.td_force_weights * leg.M1 * leg.g  # "current": F̂_z >= this [N]
         self.settle_rate = det.settle_speed
         self.h_0_low, self.h_0_high = g.h_0 - det.stance_tol, g.h_0 + det.stance_tol
+        self.apex_rate = 1.0 / (leg.g * self.dt)  # ticks per m/s of rise to the apex, 1/(g·dt)
         # per-phase outputs, indexed by Phase
         P = Phase
         targets = {P.INITIAL: g.r_0, P.EXTENSION: g.r_e, P.RETRACTION: g.r_r, P.EXTEND_BACK: g.r_e,
-                   P.LANDING: g.r_e, P.STANCE: g.r_0}
+                   P.LANDING: g.r_0 if g.continuous_hops else g.r_e, P.STANCE: g.r_0}
         gain_of = {P.INITIAL: g.track, P.EXTENSION: g.track, P.RETRACTION: g.track, P.EXTEND_BACK: g.track,
                    P.LANDING: g.landing, P.STANCE: g.landing}
         contact = {P.INITIAL: True, P.EXTENSION: True, P.RETRACTION: False, P.EXTEND_BACK: False,
@@ -377,7 +384,7 @@ class HopPhaseMachine:
         if not math.isfinite(h + h_dot + theta_K + foot_load):
             raise _non_finite(h=h, h_dot=h_dot, theta_K=theta_K, foot_load=foot_load)
         st = self.state
-        tick, p, start, deadline, hops, td_n, settle_n, armed, released = st.tolist()
+        tick, p, start, deadline, hops, td_n, settle_n, armed, released, release_by = st.tolist()
         tick += 1.0
         st[_TICK] = tick
         p = int(p)
@@ -387,7 +394,7 @@ class HopPhaseMachine:
             if h >= self.h_e_reached:
                 new, cause = _RETRACTION, "h_e_reached"
         elif p == _RETRACTION:
-            if (stiffness_ready or tick - start >= self.wait_ticks) and not released:  # ready, or the bound
+            if (stiffness_ready or tick >= release_by) and not released:  # ready, or the bound or the apex
                 st[_RELEASED] = released = 1.0
             if released:
                 if h <= self.h_r_reached:
@@ -403,8 +410,8 @@ class HopPhaseMachine:
                 td = armed and h <= self.td_depth and h_dot <= self.td_rate
         elif p == _LANDING:
             quiet = abs(h_dot) < self.settle_rate
-            if self.gains.continuous_hops and hops < self.n_hops and h_dot >= 0.0:
-                new, cause = _EXTENSION, "rebound"
+            if self.gains.continuous_hops and hops < self.n_hops and h <= self.h_0_high:
+                new, cause = _EXTENSION, "crouched"  # the next jump, from the crouch as from rest
         elif p == _STANCE and hops < self.n_hops:
             quiet = abs(h_dot) < self.settle_rate and self.h_0_low <= h <= self.h_0_high
         td_n = td_n + 1.0 if td else 0.0
@@ -420,6 +427,9 @@ class HopPhaseMachine:
                 new, cause = p + 1, "timeout"
         if new >= 0:
             self._enter(new, cause, tick)
+            if new == _RETRACTION:  # the wait ends at the bound or at the flight's apex, t = ḣ/g
+                apex = math.ceil(h_dot * self.apex_rate - 1e-9) if h_dot > 0.0 else 1
+                st[_RELEASE_BY] = tick + min(self.wait_ticks, max(1, apex))
             return PHASES[new]
         return PHASES[p]
 
@@ -428,7 +438,7 @@ class HopPhaseMachine:
         st = self.state
         hops = st[_HOPS] + 1.0 if phase == _EXTENSION else st[_HOPS]
         # the counters and flags restart; the ready flag of the entering tick predates this phase's command
-        st[_PHASE:] = (phase, tick, tick + self.timeout_ticks[phase], hops, 0.0, 0.0, 0.0, 0.0)
+        st[_PHASE:_RELEASE_BY] = (phase, tick, tick + self.timeout_ticks[phase], hops, 0.0, 0.0, 0.0, 0.0)
         self.events.append(PhaseEvent(int(tick), PHASES[phase], 0, cause))
 
 

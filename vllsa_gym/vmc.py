@@ -141,9 +141,12 @@ class HopGainSet:
     Fig. 6i: high stiffness lowers static power) or low (boom, Fig. 7d: the
     high setting exceeds the knee motor's nominal torque in stance)."""
     continuous_hops: bool = False
-    """Between hops, push off again at the bottom of the landing (the leg stops
-    shortening) instead of settling in stance first: the boom's first hops build
-    up speed (Sec. IV-B: "accelerate for the first two steps")."""
+    """Between hops, jump again without settling: the landing compresses the leg
+    toward r_0 and the next jump starts once it is crouched (h ≤ h_0 +
+    stance_tol), so every jump is the one from r_0 of the paper's event-triggered
+    controller ("starting from the initial state r_0 ... When the jump command is
+    given, the robot is controlled to reach r_e"); the boom's first hops build up
+    speed (Sec. IV-B: "accelerate for the first two steps")."""
 
     def __post_init__(self):
         _check_finite_fields(self, nonnegative=False)
@@ -207,12 +210,12 @@ BOOM_GAINS = HopGainSet(
     landing=VMCGains(kp_d=300.0, kp_h=300.0, kd_d=10.0, kd_h=10.0),
     d_0=0.0,
     h_0=TABLE_I_CROUCH_DEPTH,  # chosen: the deep crouch (docs/model.md)
-    # the paper's 200 / 100 mm, with the sign of our d (forward = direction of travel):
-    # pushing off with the foot ahead of the hip would drive the leg backwards, so the
-    # paper's x axis must point against the travel (docs/model.md)
-    d_e=-0.200,
+    # the paper's 200 / 100 mm as they stand: d along the leg's x, which points to the knee's side; the
+    # foot behind the hip at push-off, so the leg travels away from its knee (the knee trails, the boom's
+    # mount; knee_side="leading" negates them, docs/model.md)
+    d_e=0.200,
     h_e=0.450,
-    d_r=-0.100,
+    d_r=0.100,
     h_r=0.250,
     stance_high_stiffness=False,
     continuous_hops=True,

@@ -3,7 +3,10 @@
   is clamped to the end of a 2 m boom that turns about the centre post (hinge "yaw",
   vertical axis) and rises and falls (hinge "pitch", horizontal axis tangent to the
   circle).  The boom holds the hip's pitch; the leg's sagittal plane (hip x-z) is
-  tangent to the circle, hip x pointing in the direction of increasing yaw.
+  tangent to the circle, hip x (the knee's side) pointing against increasing yaw:
+  the leg travels with its knee trailing, so the paper's d_e = 200 mm, d_r = 100 mm
+  put the foot behind the hip as they stand (docs/model.md, "Forward gait (boom)";
+  vllsa_gym.envs.models.load_model(knee_side="leading") turns the clamp back).
 
   World frame: the post's axis is the z axis; at yaw = 0 the boom points along -y and
   the hip sits at (0, -R, z_pivot), R = 2.0 m, z_pivot = 0.47 m, so the start's
@@ -73,8 +76,9 @@
         <geom name="boom_tube" type="capsule" fromto="0 0.5 0 0 -1.9 0" size="0.015" mass="1.2"/>
         <geom name="counterweight" type="cylinder" fromto="0 0.37 0 0 0.43 0" size="0.06" mass="2.1"
           rgba="0.3 0.3 0.32 1"/>
-        <!-- the clamp: the leg's hip frame at the boom's end, x tangent, y radial inward -->
-        <frame pos="0 -2.0 0">
+        <!-- the clamp: the leg's hip frame at the boom's end, x tangent against the travel (the knee
+             trails), y radial outward: turned a half turn about z -->
+        <frame name="clamp" pos="0 -2.0 0" quat="0 0 0 1">
           <attach model="vllsa_leg" body="hip" prefix=""/>
         </frame>
       </body>

@@ -5,7 +5,8 @@
    in the same order, as the Python tick it replaces:
 
      LegHopEnv._tick  ->  LegLoop.control (the ready rule, the phase's target offset, the forward gait's
-                          offset and phase events: ForwardGait.offset, on_phase)
+                          offsets, its ready rule and phase events: ForwardGait.offsets,
+                          retracts_at_once, on_phase)
                       ->  HopController.tick (VirtualModelController.foot_state_single,
                           vllsa_knee_torque, FootLoadObserver.update, HopPhaseMachine._update_single,
                           torques_single)
@@ -236,7 +237,7 @@ static int machine_update(const double *cfg, double *st, double *out, double h, 
   if (p == PHASE_EXTENSION) {
     if (h >= cfg[CFG_H_E_REACHED]) next = PHASE_RETRACTION;
   } else if (p == PHASE_RETRACTION) {
-    if (ready || tick - st[ST_PM_START] >= cfg[CFG_WAIT_TICKS]) st[ST_PM_RELEASED] = 1.0; /* ready, or the bound */
+    if (ready || tick >= st[ST_PM_RELEASE_BY]) st[ST_PM_RELEASED] = 1.0; /* ready, or the bound or the apex */
     if (st[ST_PM_RELEASED] != 0.0) {
       if (h <= cfg[CFG_H_R_REACHED]) next = PHASE_EXTEND_BACK;
       else if (theta_K >= cfg[CFG_KNEE_LIMIT]) next = PHASE_EXTEND_BACK;
@@ -250,7 +251,8 @@ static int machine_update(const double *cfg, double *st, double *out, double h, 
       td = st[ST_PM_ARMED] != 0.0 && h <= cfg[CFG_TD_DEPTH] && h_dot <= cfg[CFG_TD_RATE];
   } else if (p == PHASE_LANDING) {
     quiet = fabs(h_dot) < cfg[CFG_SETTLE_RATE];
-    if (cfg[CFG_CONTINUOUS_HOPS] != 0.0 && st[ST_PM_HOPS] < cfg[CFG_N_HOPS] && h_dot >= 0.0) next = PHASE_EXTENSION;
+    if (cfg[CFG_CONTINUOUS_HOPS] != 0.0 && st[ST_PM_HOPS] < cfg[CFG_N_HOPS] && h <= cfg[CFG_H0_HIGH])
+      next = PHASE_EXTENSION; /* crouched: the next jump, from the crouch as from rest */
   } else if (p == PHASE_STANCE && st[ST_PM_HOPS] < cfg[CFG_N_HOPS]) {
     quiet = fabs(h_dot) < cfg[CFG_SETTLE_RATE] && cfg[CFG_H0_LOW] <= h && h <= cfg[CFG_H0_HIGH];
   }
@@ -263,6 +265,10 @@ static int machine_update(const double *cfg, double *st, double *out, double h, 
   }
   if (next < 0) return 0;
   enter_phase(cfg, st, out, next);
+  if (next == PHASE_RETRACTION) { /* the wait ends at the bound or at the flight's apex, t = h_dot/g */
+    double apex = h_dot > 0.0 ? ceil(h_dot * cfg[CFG_APEX_RATE] - 1e-9) : 1.0;
+    st[ST_PM_RELEASE_BY] = tick + py_min(cfg[CFG_WAIT_TICKS], py_max(1.0, apex));
+  }
   return 1;
 }
 
@@ -283,14 +289,9 @@ static void record_event(double *st, double *out, int phase) {
 }
 
 /* -- the forward gait (vllsa_gym.forward_gait; its functions of the same names) -------------------- */
-static double no_slip_path(double d_td, double d_e, double v, double t) {
-  double d = d_td - v * t;
-  double lo = d_e <= d_td ? d_e : d_td, hi = d_e <= d_td ? d_td : d_e;
-  return d < lo ? lo : (d > hi ? hi : d);
-}
-
-static double placement(double v_hat, double v_star, double t_st, double h_e, double g) {
-  return v_hat * t_st / 2.0 + h_e / (g * t_st) * (v_hat - v_star);
+static double no_slip_path(double d_start, double v, double t, double limit) {
+  double d = d_start - v * t;
+  return d > -limit ? d : -limit;
 }
 
 static double flight_time(double z0, double vz, double z_land, double g) {
@@ -299,48 +300,69 @@ static double flight_time(double z0, double vz, double z_land, double g) {
   return (vz + sqrt(disc)) / g;
 }
 
-static double plan_speed(double x_td, double v_hat, double t_st, double t_fl, double vz, int hops_left,
-                         double d_foot, double centre, double g) {
-  double a = x_td + v_hat * t_st / 2.0;
-  double b = t_st / 2.0 + (double)(hops_left - 1) * (t_fl + t_st);
-  return py_max((centre - d_foot - a) / (b + vz / g), 0.0);
+static double plan_speed(double x_td, double v_in, double t_c, double t_push, double t_fl, double vz, int hops_left,
+                         double aim, double g) {
+  double a = x_td + v_in * t_c;
+  double b = t_push + (double)(hops_left - 1) * (t_fl + t_c + t_push) + vz / g;
+  return py_max((aim - a) / b, 0.0);
 }
 
-/* ForwardGait.offset: the gait's Δd in the phase the tick starts in, at the loop's tick count. */
-static double gait_offset(const double *cfg, const double *st, int phase) {
-  if (phase == PHASE_EXTEND_BACK && st[ST_GT_LIFT_OFFS] > 0.0) return st[ST_GT_D_PLACE] - cfg[CFG_GT_D_E];
-  if ((phase == PHASE_LANDING || phase == PHASE_EXTENSION) && st[ST_GT_IN_STANCE] != 0.0) {
-    double t = (st[ST_LOOP_TICK] - st[ST_GT_STANCE_START]) * cfg[CFG_GT_DT];
-    double v = 0.5 * (st[ST_GT_V_HAT] + st[ST_GT_V_STAR]);
-    return no_slip_path(st[ST_GT_D_TD], cfg[CFG_GT_D_E], v, t) - cfg[CFG_GT_D_E];
+/* ForwardGait.holding: the obstacle hop's flight still holds the tuck at the loop's tick count. */
+static int gait_holding(const double *cfg, const double *st) {
+  double t = (st[ST_LOOP_TICK] - st[ST_GT_LO_TICK]) * cfg[CFG_GT_DT];
+  double foot = st[ST_GT_X_HAT] + st[ST_GT_V_HAT] * t + cfg[CFG_GT_D_R] - cfg[CFG_GT_FOOT_RADIUS];
+  double z = st[ST_GT_Z0] + st[ST_GT_VZ] * t - 0.5 * cfg[CFG_GT_G] * t * t;
+  return foot < cfg[CFG_GT_FAR] && (st[ST_GT_VZ] - cfg[CFG_GT_G] * t > 0.0 || z >= cfg[CFG_GT_CLEAR_HEIGHT]);
+}
+
+/* ForwardGait.offsets: the gait's (Δd, Δh) in the phase the tick starts in, at the loop's tick count. */
+static void gait_offsets(const double *cfg, const double *st, int phase, double *dd, double *dh) {
+  double s = cfg[CFG_GT_TRAVEL];
+  *dd = 0.0;
+  *dh = 0.0;
+  if (phase == PHASE_EXTEND_BACK && st[ST_GT_LIFT_OFFS] > 0.0) {
+    if (st[ST_GT_LIFT_OFFS] == cfg[CFG_GT_OBSTACLE_HOP] && gait_holding(cfg, st)) {
+      *dd = s * (cfg[CFG_GT_D_R] - cfg[CFG_GT_D_E]);
+      *dh = cfg[CFG_GT_H_R] - cfg[CFG_GT_H_E];
+    } else {
+      *dd = s * (st[ST_GT_D_PLACE] - cfg[CFG_GT_D_E]);
+    }
+  } else if (st[ST_GT_IN_STANCE] != 0.0) {
+    if (phase == PHASE_LANDING) {
+      double t = (st[ST_LOOP_TICK] - st[ST_GT_STANCE_START]) * cfg[CFG_GT_DT];
+      *dd = s * (no_slip_path(st[ST_GT_D_TD], st[ST_GT_V_IN], t, cfg[CFG_GT_REACH]) - cfg[CFG_GT_LANDING_D]);
+    } else if (phase == PHASE_EXTENSION) {
+      double t = (st[ST_LOOP_TICK] - st[ST_GT_PUSH_START]) * cfg[CFG_GT_DT];
+      *dd = s * (no_slip_path(st[ST_GT_D_PUSH], st[ST_GT_V_STAR], t, cfg[CFG_GT_REACH]) - cfg[CFG_GT_D_E]);
+    }
   }
-  return 0.0;
 }
 
-/* ForwardGait._lift_off: the stance's sweep and speed, the plan, the next placement. */
+/* ForwardGait._lift_off: the push's sweep and speed, the plan, the next placement (d along the travel). */
 static void gait_lift_off(const double *cfg, double *st, double d, double h, double h_dot) {
   double tick = st[ST_LOOP_TICK], g = cfg[CFG_GT_G], r = cfg[CFG_GT_FOOT_RADIUS];
-  double ticks = tick - st[ST_GT_STANCE_START];
-  double t_st = (ticks > 1.0 ? ticks : 1.0) * cfg[CFG_GT_DT];
-  double sweep = st[ST_GT_D_TD] - d;
-  double v_hat = sweep / t_st;
+  double ticks = tick - st[ST_GT_PUSH_START];
+  double t_push = (ticks > 1.0 ? ticks : 1.0) * cfg[CFG_GT_DT];
+  double sweep = st[ST_GT_D_PUSH] - d;
+  double v_hat = sweep / t_push;
   double lift_offs = st[ST_GT_LIFT_OFFS] + 1.0;
   double z0 = h + r;
   double x_lo = st[ST_GT_X_HAT] + sweep;
   int hops_left = (int)cfg[CFG_GT_OBSTACLE_HOP] - (int)lift_offs;
   double t_fl = flight_time(z0, h_dot, cfg[CFG_GT_H_E] + r, g);
   double x_td = x_lo + v_hat * t_fl;
+  double t_c = st[ST_GT_T_C] > 0.0 ? st[ST_GT_T_C] : t_push;
   double v_star = 0.0;
-  if (hops_left > 0)
-    v_star = plan_speed(x_td, v_hat, t_st, t_fl, h_dot, hops_left, cfg[CFG_GT_D_R], cfg[CFG_GT_CENTRE], g);
-  double d_place = placement(v_hat, v_star, t_st, cfg[CFG_GT_H_E], g);
+  if (hops_left > 0) v_star = plan_speed(x_td, v_hat, t_c, t_push, t_fl, h_dot, hops_left, cfg[CFG_GT_AIM], g);
+  double d_place = cfg[CFG_GT_D_0] + v_hat * t_c;
   double reach = cfg[CFG_GT_REACH], near = cfg[CFG_GT_NEAR], top = reach;
   if (x_td < near && near - r - x_td < top) top = near - r - x_td;
   d_place = d_place > top ? top : d_place;
   d_place = d_place < -reach ? -reach : d_place;
   st[ST_GT_LIFT_OFFS] = lift_offs;
   st[ST_GT_IN_STANCE] = 0.0;
-  st[ST_GT_T_ST] = t_st;
+  st[ST_GT_T_C] = t_c;
+  st[ST_GT_T_PUSH] = t_push;
   st[ST_GT_V_HAT] = v_hat;
   st[ST_GT_V_STAR] = v_star;
   st[ST_GT_D_PLACE] = d_place;
@@ -350,20 +372,36 @@ static void gait_lift_off(const double *cfg, double *st, double d, double h, dou
   st[ST_GT_VZ] = h_dot;
 }
 
-/* ForwardGait.on_phase: the machine entered phase this tick, the foot at (d, h) moving at (d_dot, h_dot). */
+/* ForwardGait.on_phase: the machine entered phase this tick, the foot at (d, h) (d along the leg's x) moving
+   at h_dot. */
 static void gait_on_phase(const double *cfg, double *st, int phase, double d, double h, double h_dot) {
+  double tick = st[ST_LOOP_TICK];
+  d = cfg[CFG_GT_TRAVEL] * d;
   if (phase == PHASE_LANDING) {
-    double tick = st[ST_LOOP_TICK];
     if (st[ST_GT_LIFT_OFFS] > 0.0)
       st[ST_GT_X_HAT] = st[ST_GT_X_HAT] + st[ST_GT_V_HAT] * ((tick - st[ST_GT_LO_TICK]) * cfg[CFG_GT_DT]);
     st[ST_GT_STANCE_START] = tick;
     st[ST_GT_D_TD] = d;
     st[ST_GT_IN_STANCE] = 1.0;
+    st[ST_GT_V_IN] = st[ST_GT_V_HAT];
+  } else if (phase == PHASE_EXTENSION && st[ST_GT_IN_STANCE] != 0.0 && st[ST_GT_LIFT_OFFS] > 0.0) {
+    st[ST_GT_T_C] = (tick - st[ST_GT_STANCE_START]) * cfg[CFG_GT_DT];
+    st[ST_GT_X_HAT] = st[ST_GT_X_HAT] + (st[ST_GT_D_TD] - d);
+    st[ST_GT_PUSH_START] = tick;
+    st[ST_GT_D_PUSH] = d;
   } else if (phase == PHASE_RETRACTION) {
     gait_lift_off(cfg, st, d, h, h_dot);
   } else if (phase == PHASE_STANCE) {
     st[ST_GT_IN_STANCE] = 0.0;
   }
+}
+
+/* ForwardGait.on_jump: the first push starts from d_0 at the first speed. */
+static void gait_on_jump(const double *cfg, double *st) {
+  st[ST_GT_STANCE_START] = st[ST_GT_PUSH_START] = st[ST_LOOP_TICK];
+  st[ST_GT_D_TD] = st[ST_GT_D_PUSH] = cfg[CFG_GT_D_0];
+  st[ST_GT_IN_STANCE] = 1.0;
+  st[ST_GT_V_STAR] = cfg[CFG_GT_FIRST_SPEED];
 }
 
 /* HopPhaseMachine.command_jump: INITIAL -> EXTENSION, its event logged by the next tick. */
@@ -461,8 +499,14 @@ static int env_tick(const mjModel *m, mjData *d, const double *cfg, double *st, 
     off_d = st[ST_LOOP_DD];
     off_h = phase == PHASE_RETRACTION ? st[ST_LOOP_DH_RETRACT] : st[ST_LOOP_DH_EXTEND];
   }
-  if (cfg[CFG_GAIT] != 0.0) off_d = off_d + gait_offset(cfg, st, phase);
   int ready = st[ST_LOOP_DECIDED] != 0.0 && fabs(slider_x - st[ST_LOOP_SLIDER_TARGET]) <= cfg[CFG_TOLERANCE];
+  if (cfg[CFG_GAIT] != 0.0) { /* the gait's offsets; ForwardGait.retracts_at_once */
+    double gait_d, gait_h;
+    gait_offsets(cfg, st, phase, &gait_d, &gait_h);
+    off_d = off_d + gait_d;
+    off_h = off_h + gait_h;
+    ready = ready || st[ST_GT_LIFT_OFFS] == cfg[CFG_GT_OBSTACLE_HOP];
+  }
   /* VirtualModelController.foot_state_single */
   if (!isfinite(theta_H + theta_K + dtheta_H + dtheta_K)) return STATUS_CONTROLLER_INPUT;
   double L_T = cfg[CFG_L_T], L_S = cfg[CFG_L_S];
@@ -610,10 +654,7 @@ VLLSA_API int vllsa_leg_ticks(const mjModel *m, mjData *d, const double *cfg, do
   if (mode == MODE_RESET && out[OUT_STATUS] == STATUS_OK) {
     out[OUT_N_EVENTS] = 0.0;
     command_jump(cfg, st, out);
-    if (cfg[CFG_GAIT] != 0.0) { /* LegLoop.command_jump: ForwardGait.on_jump */
-      st[ST_GT_STANCE_START] = st[ST_LOOP_TICK];
-      st[ST_GT_D_TD] = cfg[CFG_GT_D_0];
-    }
+    if (cfg[CFG_GAIT] != 0.0) gait_on_jump(cfg, st); /* LegLoop.command_jump: ForwardGait.on_jump */
     if (cfg[CFG_BOOM] != 0.0) st[ST_ARC_LAST] = arc(cfg, d);
   }
   out[OUT_DONE] = done;
