@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 from vllsa_gym.baselines.bench import percent_change
-from vllsa_gym.hop_controller import hs_ls_switch_time, retraction_bound
+from vllsa_gym.hop_controller import hs_ls_switch_time
 from vllsa_gym.paper_data import P0_NO_LOAD, SWITCH_TIME
 from vllsa_gym.params import JointMotorParams, RobotParams
 from vllsa_gym.vmc import BOOM_GAINS
@@ -265,7 +265,8 @@ def why(summary: dict) -> str:
         rows = summary[BOOM]
         cleared = ", ".join(f"{m} {100 * rows[m].get('cleared', 0.0):.0f} %" for m in MODES)
         stance = rows["cHS"]["peak_power"]["stance"]["knee"]
-        switch, bound = hs_ls_switch_time(BOOM_GAINS, RobotParams()), retraction_bound(BOOM_GAINS)
+        switch = hs_ls_switch_time(BOOM_GAINS, RobotParams())
+        knee_energy = percent_change(rows["VS"]["energy"]["knee"], rows["cHS"]["energy"]["knee"])
         vs_retract = percent_change(rows["VS"]["peak_power"]["retraction"]["knee"],
                                     rows["cHS"]["peak_power"]["retraction"]["knee"])
         reach = "; ".join(f"{m} {rows[m].get('arc_reached_mean', float('nan')):.2f} m in"
@@ -276,14 +277,16 @@ def why(summary: dict) -> str:
         hops_vs = max(rows["VS"].get("hops_mean", 1.0), 1.0)
         needed = cycle * (1 - 0.022) / 0.022  # joint-motor energy per hop for a 2.2 % slider share [J]
         out += ["",
-                f"* **The boom** (cleared: {cleared}). The forward gait places the foot the same way for every mode"
-                f" (`docs/model.md`, \"Forward gait (boom)\"); the hip's farthest arc, the hops and the episodes"
-                f" that end on the obstacle: {reach}. The VS"
-                " leg waits for its switch at the boom's longer HS→LS stroke (65 → 11 N·m/rad, the slider at 98 mm,"
-                f" beyond the paper's measured 35-70 mm): the slider model takes {switch:.2f} s for it at h_e"
-                f" (retraction bound {bound:.2f} s), longer than a flight, so it lands before it tucks (hence its"
-                f" retraction peak, {vs_retract:+.0f} % against cHS, and its slider share); the sensitivity table's"
-                " slider-friction rows move that switch.",
+                f"* **The boom** (cleared: {cleared}). The forward gait places the foot and plans the hops the same"
+                f" way for every mode (`docs/model.md`, \"Forward gait (boom)\"); the hip's farthest arc, the hops"
+                f" and the episodes that end on the obstacle: {reach}. The VS leg's 65 → 11 N·m/rad switch takes"
+                f" {switch:.2f} s in the slider model at h_e (the slider at 98 mm, beyond the paper's measured"
+                " 35-70 mm), longer than a flight: in the first hops it tucks at the flight's apex with the slider part"
+                " way, in the obstacle hop at once, so it retracts at nearly the high stiffness (its knee peaks in the"
+                f" tuck {vs_retract:+.0f} % against cHS; the paper: ≈ −50 %), and its knee energy,"
+                f" {knee_energy:+.1f} % against cHS (the paper: −42.8 %), is what it saves in its landings at low"
+                " stiffness less what it spends holding the extension while it waits (per phase in `docs/model.md`);"
+                " the sensitivity table's slider-friction rows move that switch.",
                 f"* **Stiffness motor share.** By the paper's own Fig. 4c-d a VS hop's two switches cost at least"
                 f" P_0·(t_LS→HS + t_HS→LS) = {P0_NO_LOAD:.2f} W × {SWITCH_TIME[('LS->HS', 'small')] + SWITCH_TIME[('HS->LS', 'small')]:.2f} s"
                 f" = {cycle:.1f} J, so a 2.2 % share needs at least {needed:.0f} J per hop from the"
@@ -292,7 +295,8 @@ def why(summary: dict) -> str:
                 f" ({100 * rows['VS']['slider_share']:.1f} %): the paper's switching power and its 2.2 % share hold"
                 f" together only if its joint motors drew {needed * hops_vs / max(others['VS'], 1e-9):.1f}× what the"
                 " datasheet-motor model draws.",
-                f"* **Stance power on the boom.** cHS's knee peaks at {stance:.0f} W in stance, so VS's change"
-                " relative to it is undefined (nan) or meaningless."]
+                f"* **Stance power on the boom.** An episode ends when its last hop has settled, on its first STANCE"
+                f" tick, so the stance has no time in it: cHS's knee peaks at {stance:.0f} W there, and VS's change"
+                " relative to it measures nothing (the paper's stance is a held posture after the hops)."]
     out += ["", "The modelling choices behind this are in `docs/model.md`."]
     return "\n".join(out)
