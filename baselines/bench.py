@@ -11,7 +11,8 @@ Per episode the per-tick trace of the env gives (SI units, powers electrical):
   paper's figures: jump (EXTENSION), retraction (RETRACTION), landing
   (LANDING) and stance (STANCE) [W];
 * ``energy``: electrical energy of the hip, knee and stiffness motors [J], and
-  the stiffness motor's share of the total;
+  the stiffness motor's share of the total; ``slider_travel``, how far the slider
+  moved [m] (a VS schedule whose slider never moves hops as a constant mode);
 * boom only: ``cleared`` (passed the obstacle without touching it).
 
 Episodes are appended to ``<out>/episodes.jsonl`` as they end, so an
@@ -69,6 +70,8 @@ class EpisodeResult:
     """Boom: the episode ended on the obstacle (None in place)."""
     arc_reached: float = math.nan
     """Boom: the hip's farthest arc from the start [m] (NaN in place)."""
+    slider_travel: float = math.nan
+    """How far the slider moved over the episode, max x − min x [m] (0: it never left its setting)."""
 
     def key(self) -> tuple[str, str, int]:
         """Identity of the episode for resuming."""
@@ -122,6 +125,7 @@ def run_episode(env, policy, env_id: str, name: str, seed: int, reset_options: d
         sim_error=info.get("sim_error", ""), hip_rise=hip_rise,
         collided=bool(info["collided"]) if boom else None,
         arc_reached=float(trace["arc"].max()) if boom else math.nan,
+        slider_travel=float(trace["slider_x"].max() - trace["slider_x"].min()),
     )
 
 
@@ -270,6 +274,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
                                for g in PHASE_GROUPS},
                 "energy": {m: float(np.mean([r.energy[m] for r in rs])) for m in MOTORS},
                 "slider_share": float(np.mean([r.slider_share for r in rs])),
+                "slider_travel_mean": float(np.mean([r.slider_travel for r in rs])),
                 "sim_errors": sum(bool(r.sim_error) for r in rs),
             }
             if rs[0].cleared is not None:

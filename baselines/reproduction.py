@@ -112,6 +112,7 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("slider friction beyond 70 mm +50 %", {"slider": {"breakaway_scale_beyond": 1.5}}),
     ("joints-only touchdown", {"phase_detector": {"touchdown": "joints"}}),
     ("knee leading on the boom", {"knee_side": "leading"}),
+    ("slider wait past the apex", {"phase_detector": {"until_apex": False}}),
 )
 """The model variants of the sensitivity table: (label, env keyword arguments); the default model is the 48 V
 bus, the datasheet's ω_nl, the offset knee reading, the retraction bound derived from the slider model, the
@@ -281,12 +282,15 @@ def why(summary: dict) -> str:
                 f" way for every mode (`docs/model.md`, \"Forward gait (boom)\"); the hip's farthest arc, the hops"
                 f" and the episodes that end on the obstacle: {reach}. The VS leg's 65 → 11 N·m/rad switch takes"
                 f" {switch:.2f} s in the slider model at h_e (the slider at 98 mm, beyond the paper's measured"
-                " 35-70 mm), longer than a flight: in the first hops it tucks at the flight's apex with the slider part"
-                " way, in the obstacle hop at once, so it retracts at nearly the high stiffness (its knee peaks in the"
-                f" tuck {vs_retract:+.0f} % against cHS; the paper: ≈ −50 %), and its knee energy,"
-                f" {knee_energy:+.1f} % against cHS (the paper: −42.8 %), is what it saves in its landings at low"
-                " stiffness less what it spends holding the extension while it waits (per phase in `docs/model.md`);"
-                " the sensitivity table's slider-friction rows move that switch.",
+                " 35-70 mm), longer than a flight: in the first hops it tucks at the flight's apex, in the obstacle hop"
+                f" at once, and its slider moves {1000 * rows['VS'].get('slider_travel_mean', float('nan')):.1f} mm"
+                " over an episode on average"
+                f" ({1000 * rows['cHS'].get('slider_travel_mean', float('nan')):.1f} mm for cHS): "
+                + ("it never leaves the high setting, so on the boom VS hops at cHS's stiffness and clears as cHS does, "
+                   if rows["VS"].get("slider_travel_mean", 1.0) < 1e-3 else "")
+                + f"its knee peaks in the tuck {vs_retract:+.0f} % against cHS (the paper: ≈ −50 %) and its knee"
+                f" energy is {knee_energy:+.1f} % against cHS (the paper: −42.8 %; per phase in `docs/model.md`). The"
+                " sensitivity table's slider-friction rows scale the breakaway beyond 70 mm by ±50 %.",
                 f"* **Stiffness motor share.** By the paper's own Fig. 4c-d a VS hop's two switches cost at least"
                 f" P_0·(t_LS→HS + t_HS→LS) = {P0_NO_LOAD:.2f} W × {SWITCH_TIME[('LS->HS', 'small')] + SWITCH_TIME[('HS->LS', 'small')]:.2f} s"
                 f" = {cycle:.1f} J, so a 2.2 % share needs at least {needed:.0f} J per hop from the"

@@ -134,9 +134,10 @@ def test_kernel_equals_the_python_tick_in_the_forward_gait():
 
 @pytest.mark.parametrize("env_id", [INPLACE, BOOM])
 def test_kernel_equals_the_python_tick_with_the_joints_detector_and_the_slider_beyond_70_mm(env_id):
-    # the joints-only touchdown, a scaled retraction bound and the breakaway law beyond 70 mm scaled
+    # the joints-only touchdown, a scaled retraction bound without the apex and the breakaway law beyond 70 mm
+    # scaled
     log = assert_same(env_id, steps=100, action_mode="binary", decimation=11, max_time=1.5, settle_time=0.05,
-                      phase_detector={"touchdown": "joints", "retraction_scale": 0.75},
+                      phase_detector={"touchdown": "joints", "retraction_scale": 0.75, "until_apex": False},
                       slider={"breakaway_scale_beyond": 1.5})
     assert any(phase == "LANDING" for entry in log for _, phase in entry[-1]["events"])
 

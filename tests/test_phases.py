@@ -321,3 +321,14 @@ def test_the_retraction_wait_ends_at_the_flights_apex():
     run(soon, h, h_dot, theta_K, ready=never)
     entry = next(e.tick for e in soon.events if e.phase == P.RETRACTION)
     assert apex > 10 and soon.state[STATE_FIELDS.index("release_by")] == entry + 10  # the bound first: 10 ticks
+    past = HopPhaseMachine("in_place", dt=DT, leg=FLEXION_LEG,
+                           detector=dataclasses.replace(JOINTS_ONLY, retraction_timeout=5.0, until_apex=False))
+    run(past, h, h_dot, theta_K, ready=never)
+    entry = next(e.tick for e in past.events if e.phase == P.RETRACTION)
+    assert past.state[STATE_FIELDS.index("release_by")] == entry + 5000  # until_apex=False: the bound alone
+
+
+@pytest.mark.parametrize("value", [1, "yes", None])
+def test_bad_until_apex(value):
+    with pytest.raises(ValueError, match=rf"PhaseDetectorParams.until_apex={value!r} is invalid; valid: True or False"):
+        PhaseDetectorParams(until_apex=value)

@@ -167,6 +167,9 @@ class PhaseDetectorParams:
     per-deflection error against Fig. 4c is ±14 %)."""
     retraction_scale: float = 1.0
     """Factor on the derived retraction bound [-] (a sensitivity knob; 1 = as derived)."""
+    until_apex: bool = True
+    """The slider wait of RETRACTION ends at the flight's apex at the latest, t = ḣ/g from its entry (False: it
+    waits for the slider up to the retraction bound alone, the rule before)."""
     tuck_timeout: float = 0.2
     """Longest tuck after the retraction is released [s]: RETRACTION times out at the bound plus this."""
     flight_timeout: float = 1.0
@@ -181,6 +184,10 @@ class PhaseDetectorParams:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "touchdown" or (f.name == "retraction_timeout" and value is None):
+                continue
+            if f.name == "until_apex":
+                if not isinstance(value, bool):
+                    raise ValueError(f"PhaseDetectorParams.until_apex={value!r} is invalid; valid: True or False")
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"PhaseDetectorParams.{f.name}={value!r} is invalid; valid: a number > 0")
@@ -252,7 +259,7 @@ class HopPhaseMachine:
         self.td_load = det.td_force_weights * leg.M1 * leg.g  # "current": F̂_z >= this [N]
         self.settle_rate = det.settle_speed
         self.h_0_low, self.h_0_high = g.h_0 - det.stance_tol, g.h_0 + det.stance_tol
-        self.apex_rate = 1.0 / (leg.g * self.dt)  # ticks per m/s of rise to the apex, 1/(g·dt)
+        self.apex_rate = 1.0 / (leg.g * self.dt) if det.until_apex else 0.0  # ticks per m/s of rise, 1/(g·dt)
         # per-phase outputs, indexed by Phase
         P = Phase
         targets = {P.INITIAL: g.r_0, P.EXTENSION: g.r_e, P.RETRACTION: g.r_r, P.EXTEND_BACK: g.r_e,
@@ -428,8 +435,11 @@ class HopPhaseMachine:
         if new >= 0:
             self._enter(new, cause, tick)
             if new == _RETRACTION:  # the wait ends at the bound or at the flight's apex, t = ḣ/g
-                apex = math.ceil(h_dot * self.apex_rate - 1e-9) if h_dot > 0.0 else 1
-                st[_RELEASE_BY] = tick + min(self.wait_ticks, max(1, apex))
+                if self.apex_rate > 0.0:
+                    apex = math.ceil(h_dot * self.apex_rate - 1e-9) if h_dot > 0.0 else 1
+                    st[_RELEASE_BY] = tick + min(self.wait_ticks, max(1, apex))
+                else:
+                    st[_RELEASE_BY] = tick + self.wait_ticks
             return PHASES[new]
         return PHASES[p]
 

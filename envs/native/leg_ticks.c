@@ -266,8 +266,12 @@ static int machine_update(const double *cfg, double *st, double *out, double h, 
   if (next < 0) return 0;
   enter_phase(cfg, st, out, next);
   if (next == PHASE_RETRACTION) { /* the wait ends at the bound or at the flight's apex, t = h_dot/g */
-    double apex = h_dot > 0.0 ? ceil(h_dot * cfg[CFG_APEX_RATE] - 1e-9) : 1.0;
-    st[ST_PM_RELEASE_BY] = tick + py_min(cfg[CFG_WAIT_TICKS], py_max(1.0, apex));
+    if (cfg[CFG_APEX_RATE] > 0.0) {
+      double apex = h_dot > 0.0 ? ceil(h_dot * cfg[CFG_APEX_RATE] - 1e-9) : 1.0;
+      st[ST_PM_RELEASE_BY] = tick + py_min(cfg[CFG_WAIT_TICKS], py_max(1.0, apex));
+    } else {
+      st[ST_PM_RELEASE_BY] = tick + cfg[CFG_WAIT_TICKS];
+    }
   }
   return 1;
 }
