@@ -197,6 +197,31 @@ def test_bad_course_values_are_errors(kwargs, match):
         Course(**values)
 
 
+@pytest.mark.parametrize("value", [0.0, -0.5, float("nan"), True, "fast"])
+def test_bad_first_speed_is_an_error(value):
+    with pytest.raises(ValueError, match=r"first_speed=.* m/s is not valid; valid: a finite number > 0 m/s"):
+        ForwardGait(BOOM_GAINS, LegParams(), COURSE, 3, 1e-3, first_speed=value)
+
+
+@pytest.mark.parametrize("kwargs,env_id,match", [
+    (dict(knee_side="backwards"), BOOM, r"knee_side='backwards' is not valid; valid: one of \['trailing', 'leading'\]"),
+    (dict(knee_side="leading"), "vllsa_gym/InPlaceHop-v0", r"knee_side='leading' is not valid for the 'inplace' scene"),
+])
+def test_bad_knee_side_in_the_env_is_one_clear_error(kwargs, env_id, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make(env_id, **kwargs)
+
+
+def test_the_knee_side_sets_the_mount_the_gains_and_the_travel():
+    trailing = gym.make(BOOM).unwrapped
+    leading = gym.make(BOOM, knee_side="leading").unwrapped
+    assert trailing.knee_side == "trailing" and trailing.controller.gains.d_e == BOOM_GAINS.d_e == 0.2
+    assert leading.controller.gains.d_e == -0.2 and leading.controller.gains.d_r == -BOOM_GAINS.d_r
+    assert trailing.loop.gait.travel == -1.0 and leading.loop.gait.travel == 1.0
+    assert trailing.loop.gait.d_e == leading.loop.gait.d_e == -0.2  # along the travel, the same gait
+    assert gym.make("vllsa_gym/InPlaceHop-v0").unwrapped.knee_side is None
+
+
 def test_bad_obstacle_hop_is_an_error():
     with pytest.raises(ValueError, match=r"obstacle_hop=0 is not valid; valid: an integer >= 1"):
         _gait(obstacle_hop=0)
