@@ -147,8 +147,8 @@ def test_a_lift_off_at_the_pushs_first_tick_counts_one_tick():
     gait = _gait()
     gait.on_jump(50)
     gait.on_phase(Phase.RETRACTION, 50, gait.travel * -0.001, 0.445, 0.0, 0.5)
-    assert gait.state[STATE_FIELDS.index("t_push")] == 1e-3
-    assert gait.v_hat == pytest.approx(1.0) and math.isfinite(gait.d_place)
+    assert gait.v_hat == pytest.approx(1.0) and math.isfinite(gait.d_place)  # 1 mm over one 1 ms tick
+    assert gait.state[STATE_FIELDS.index("t_c")] == 1e-3  # no compression yet: the push's tick stands in
 
 
 def test_the_obstacle_hop_retracts_at_once_holds_the_tuck_and_stops_after_it():
@@ -220,6 +220,13 @@ def test_the_knee_side_sets_the_mount_the_gains_and_the_travel():
     assert trailing.loop.gait.travel == -1.0 and leading.loop.gait.travel == 1.0
     assert trailing.loop.gait.d_e == leading.loop.gait.d_e == -0.2  # along the travel, the same gait
     assert gym.make("vllsa_gym/InPlaceHop-v0").unwrapped.knee_side is None
+
+
+def test_a_travel_that_puts_the_push_off_foot_ahead_is_an_error():
+    # the robot runtime takes the Course from its operator: the boom's gains with travel=+1 (the knee leading
+    # without negating d) would plan every hop backwards
+    with pytest.raises(ValueError, match=r"Course.travel=1 with the gains' d_e=0.2 m puts the push-off foot ahead"):
+        _gait(travel=1)
 
 
 def test_bad_obstacle_hop_is_an_error():

@@ -54,15 +54,15 @@ from vllsa_gym.vmc import HopGainSet
 
 GAITS = ("forward",)
 """Valid names of a gait (``gait=`` of the boom env; None: Fig. 7's fixed set-points only)."""
-STATE_FIELDS = ("lift_offs", "stance_start", "in_stance", "d_td", "push_start", "d_push", "t_c", "t_push", "v_in",
-                "v_hat", "v_star", "d_place", "x_hat", "lo_tick", "z0", "vz")
+STATE_FIELDS = ("lift_offs", "stance_start", "in_stance", "d_td", "push_start", "d_push", "t_c", "v_in", "v_hat",
+                "v_star", "d_place", "x_hat", "lo_tick", "z0", "vz")
 """Slots of :attr:`ForwardGait.state` (float64), lengths along the travel [m]: lift-offs so far, the tick the
 current (or last) stance began, 1 while a stance runs, the foot's d at its touchdown, the tick its push began
-and the foot's d then, the last compression's and push's durations [s], the speed the compression runs at, the
+and the foot's d then, the last compression's duration [s], the speed the compression runs at, the
 hip's speed over the last push, the speed the next push aims for [m/s], the next touchdown's placement, the
 hip's estimated run along the arc at the last event, the last lift-off's tick, and the hip's height [m] and
 rising speed [m/s] at it.  The C kernel keeps the same slots."""
-(_LIFT_OFFS, _STANCE_START, _IN_STANCE, _D_TD, _PUSH_START, _D_PUSH, _T_C, _T_PUSH, _V_IN, _V_HAT, _V_STAR, _D_PLACE,
+(_LIFT_OFFS, _STANCE_START, _IN_STANCE, _D_TD, _PUSH_START, _D_PUSH, _T_C, _V_IN, _V_HAT, _V_STAR, _D_PLACE,
  _X_HAT, _LO_TICK, _Z0, _VZ) = range(len(STATE_FIELDS))
 
 FIRST_SPEED = 0.5
@@ -226,6 +226,10 @@ class ForwardGait:
         s = self.travel
         self.h_e, self.h_r = float(gains.h_e), float(gains.h_r)
         self.d_0, self.d_e, self.d_r = s * float(gains.d_0), s * float(gains.d_e), s * float(gains.d_r)
+        if self.d_e > 0.0:
+            raise ValueError(f"Course.travel={course.travel!r} with the gains' d_e={gains.d_e!r} m puts the push-off "
+                             "foot ahead of the hip along the travel; valid: the travel that has it behind (-1 for "
+                             "the boom's gains, whose d points to the knee's side, +1 with their d negated)")
         self.landing_d = self.d_0 if gains.continuous_hops else self.d_e
         """LANDING's forward set-point along the travel [m]: r_0's with continuous hops (the compression to the
         crouch), r_e's otherwise."""
@@ -369,7 +373,6 @@ class ForwardGait:
         st[_LIFT_OFFS] = lift_offs
         st[_IN_STANCE] = 0.0
         st[_T_C] = t_c
-        st[_T_PUSH] = t_push
         st[_V_HAT] = v_hat
         st[_V_STAR] = v_star
         st[_D_PLACE] = d_place

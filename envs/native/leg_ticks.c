@@ -366,7 +366,6 @@ static void gait_lift_off(const double *cfg, double *st, double d, double h, dou
   st[ST_GT_LIFT_OFFS] = lift_offs;
   st[ST_GT_IN_STANCE] = 0.0;
   st[ST_GT_T_C] = t_c;
-  st[ST_GT_T_PUSH] = t_push;
   st[ST_GT_V_HAT] = v_hat;
   st[ST_GT_V_STAR] = v_star;
   st[ST_GT_D_PLACE] = d_place;
