@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from vllsa_gym.observation import phase_of
-from vllsa_gym.phases import Phase
+from vllsa_gym.phases import vs_schedule
 
 
 class ConstantStiffness:
@@ -38,18 +38,19 @@ class ConstantStiffness:
 
 
 class BangBangVS:
-    """The paper's VS schedule from the observed phase: low in RETRACTION, high otherwise."""
+    """The paper's VS schedule (:func:`~vllsa_gym.phases.vs_schedule`, for the env's gain set) from the observed
+    phase: low in RETRACTION, high otherwise, the final stance as the gain set says."""
 
     def __init__(self, env):
         adapter = env.unwrapped.actions
-        self._low, self._high = adapter.for_stiffness(False), adapter.for_stiffness(True)
+        self._action = tuple(adapter.for_stiffness(high) for high in vs_schedule(env.unwrapped.controller.gains))
 
     def reset(self) -> None:
         """Nothing to clear."""
 
     def act(self, obs):
-        """Low stiffness while the leg retracts."""
-        return self._low if phase_of(obs) == Phase.RETRACTION else self._high
+        """The schedule's action for the observed phase."""
+        return self._action[phase_of(obs)]
 
 
 class RandomPolicy:

@@ -47,7 +47,7 @@ import numpy as np
 
 from vllsa_gym.actions import ACTION_MODES, BOX_SIZES, DEFAULT_N_LEVELS, DEFAULT_VMC_RESIDUAL, ActionMapping, Targets
 from vllsa_gym.observation import OBS_SIZE, phase_of
-from vllsa_gym.phases import Phase
+from vllsa_gym.phases import vs_schedule
 from vllsa_gym.vmc import gain_set
 
 MLP_FORMAT = "vllsa-mlp"
@@ -87,9 +87,7 @@ class VsPolicy:
     """
 
     def __init__(self, gains: str = DEFAULT_GAINS) -> None:
-        stance_high = gain_set(gains).stance_high_stiffness
-        self._high = {p: p != Phase.RETRACTION for p in Phase}
-        self._high[Phase.STANCE] = bool(stance_high)
+        self._high = vs_schedule(gain_set(gains))
 
     def reset(self) -> None:
         """Stateless."""

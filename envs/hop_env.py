@@ -15,7 +15,8 @@ tick by tick.
 of ±``reset_noise_scale``, the slider at high stiffness, or at low with
 ``reset(options={"stiffness": "low"})``), lets it settle for ``settle_time`` [s] under the controller,
 then gives the jump command.  The controller hops ``n_hops`` times; the episode
-ends (``terminated``) once the last hop has settled in stance, on a fall or an
+ends (``terminated``) once the last hop's stance has been held for the phase machine's ``stance_hold``
+(1 s, ``phase_detector={"stance_hold": ...}``), on a fall or an
 obstacle collision (boom), or on a simulation error (``info["sim_error"]``);
 it is ``truncated`` after ``max_time`` [s].
 

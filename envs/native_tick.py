@@ -66,7 +66,7 @@ _CFG = (  # constants of an episode: (name, size)
     ("C_THETA0", 1), ("C_I", 1), ("C_Q_MAX", 1), ("C_SPRING", 5), ("C_CONNECTED", 1),
     ("OB_INERTIA", 9), ("OB_DT", 1),  # the foot-load observer (vllsa_gym.leg_dynamics)
     ("L_T", 1), ("L_S", 1), ("WEIGHT", 1), ("C_PEAK_HIP", 1), ("C_PEAK_KNEE", 1), ("C_K_T_HIP", 1), ("C_K_T_KNEE", 1),
-    ("H_E_REACHED", 1), ("H_R_REACHED", 1), ("KNEE_LIMIT", 1), ("KNEE_CLEAR", 1), ("WAIT_TICKS", 1), ("N_TD", 1), ("N_SETTLE", 1), ("TD_DEPTH", 1),
+    ("H_E_REACHED", 1), ("H_R_REACHED", 1), ("KNEE_LIMIT", 1), ("KNEE_CLEAR", 1), ("WAIT_TICKS", 1), ("N_TD", 1), ("N_SETTLE", 1), ("N_HOLD", 1), ("TD_DEPTH", 1),
     ("TD_RATE", 1), ("TD_CURRENT", 1), ("TD_LOAD", 1), ("ARM_RATE", 1), ("SETTLE_RATE", 1), ("H0_LOW", 1), ("H0_HIGH", 1), ("CONTINUOUS_HOPS", 1),
     ("APEX_RATE", 1),
     ("N_HOPS", 1), ("TIMEOUT", _N_PHASES), ("TARGETS", 2 * _N_PHASES), ("KP", 2 * _N_PHASES),
@@ -279,7 +279,7 @@ class NativeTicker:
         put("C_K_T_KNEE", ctl.k_t_knee)
         put("OB_INERTIA", ctl.observer.inertia.values())
         put("OB_DT", ctl.observer.dt)
-        for name in ("h_e_reached", "h_r_reached", "knee_limit", "knee_clear", "wait_ticks", "n_td", "n_settle", "td_depth", "td_rate",
+        for name in ("h_e_reached", "h_r_reached", "knee_limit", "knee_clear", "wait_ticks", "n_td", "n_settle", "n_hold", "td_depth", "td_rate",
                      "td_current", "td_load", "arm_rate", "settle_rate", "apex_rate"):
             put(name.upper(), getattr(machine, name))
         put("H0_LOW", machine.h_0_low)

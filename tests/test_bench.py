@@ -51,6 +51,26 @@ def test_vs_is_low_only_around_retraction():
     assert np.all(targets[phase == Phase.LANDING] == ctl.x_high)
 
 
+@pytest.mark.parametrize("env_id", [IN_PLACE, "vllsa_gym/BoomHop-v0"])
+def test_the_bench_vs_and_the_robot_vs_are_one_schedule(env_id):
+    """The bench's VS baseline and the robot runtime's VS policy command the same stiffness in every phase,
+    the final stance included (the boom's lowers it, Fig. 7d): both read vllsa_gym.phases.vs_schedule."""
+    from vllsa_gym.deploy.policies import VsPolicy
+    from vllsa_gym.observation import OBS_SIZE, PHASE_OFFSET
+
+    env = gym.make(env_id)
+    gains = env.unwrapped.controller.gains
+    bench, robot = get_baseline("VS").make_policy(env), VsPolicy(gains.name)
+    high = env.unwrapped.actions.for_stiffness(True)
+    for phase in Phase:
+        obs = np.zeros(OBS_SIZE)
+        obs[PHASE_OFFSET + int(phase)] = 1.0
+        assert (bench.act(obs) == high) == bool(robot.act(obs)), phase
+    stance = np.zeros(OBS_SIZE)
+    stance[PHASE_OFFSET + int(Phase.STANCE)] = 1.0
+    assert (bench.act(stance) == high) == gains.stance_high_stiffness
+
+
 def test_dmd_runs_with_the_spring_disconnected():
     env = gym.make(IN_PLACE, **BASELINES["dMD"].env_kwargs)
     assert env.unwrapped.vllsa_connected is False

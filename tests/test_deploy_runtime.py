@@ -47,7 +47,7 @@ from vllsa_gym.deploy.safety import FaultReason, SafetyLimits
 from vllsa_gym.deploy.sim_leg import SimLeg
 from vllsa_gym.deploy.timing import RealtimeClock, SteppedClock
 from vllsa_gym.observation import OBS_SIZE, build_observation
-from vllsa_gym.phases import Phase
+from vllsa_gym.phases import Phase, PhaseDetectorParams
 
 from test_sim_leg import StubPlant  # noqa: E402  (tests/ is on sys.path under pytest's rootdir conftest-less mode)
 
@@ -245,6 +245,19 @@ def test_vs_over_the_bus_hops_like_the_env(tmp_path):
     assert enables[-1] == 0 and first_disable_after_enable(enables) == result.safe_stop_tick
     rows = read_trace(pair.csv)
     assert len(rows) == result.ticks and {r["phase"] for r in rows} >= {p.name for p in Phase}
+
+
+def test_a_completed_run_holds_the_stance_and_stops_on_the_ground(tmp_path):
+    """The run completes once the last stance has been held (the phase machine's stance_hold), with the foot on
+    the floor: it used to complete on the stance's first tick, which in place came in the flight of the
+    landing's rebound, so the safe stop (zero torque) dropped the leg from 5 cm."""
+    pytest.importorskip("mujoco")
+    pair = Pair(tmp_path)
+    result = pair.run()
+    assert result.outcome is Outcome.COMPLETED, result.detail
+    stance = [r for r in read_trace(pair.csv) if r["phase"] == "STANCE"]
+    assert len(stance) >= round(PhaseDetectorParams().stance_hold / 1e-3)
+    assert pair.sim.plant.foot_height() < 0.005
 
 
 @pytest.mark.slow

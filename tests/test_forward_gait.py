@@ -139,8 +139,8 @@ def test_gait_sweeps_speeds_and_position_from_the_events():
     assert gait.x_hat == pytest.approx(0.4 + 0.11)  # plus the compression's sweep
     dd, _ = gait.offsets(Phase.EXTENSION, 650)  # the push's no-slip path at v*
     assert gait.d_e + s * dd == pytest.approx(-0.01 - gait.v_star * 0.05)
-    gait.on_phase(Phase.STANCE, 2100, 0.0, 0.3, 0.0, 0.0)
-    assert gait.offsets(Phase.LANDING, 2200) == (0.0, 0.0)
+    gait.on_phase(Phase.STANCE, 2100, s * 0.12, 0.3, 0.0, 0.0)  # the final stance holds the foot where it is
+    assert gait.offsets(Phase.STANCE, 2100) == gait.offsets(Phase.STANCE, 3100) == (pytest.approx(s * (0.12 - gait.d_0)), 0.0)
 
 
 def test_a_lift_off_at_the_pushs_first_tick_counts_one_tick():
@@ -277,6 +277,18 @@ def test_each_mode_progresses_forward_along_the_arc(mode):
     assert arc_at[1] - arc_at[0] > 0.3 and info["arc"] > 0.5
     gait = env.loop.gait
     assert gait.lift_offs == len(lift_offs)
+
+
+def test_the_final_stance_is_held_where_the_landing_left_the_foot():
+    """The held stance after the hops starts without a step in the set-point: the knee stays far from its peak
+    torque and the foot on the ground (with the set-point at r_0's d = 0 the knee saturated at 35 N·m within
+    10 ms and the foot left the ground)."""
+    env, info = _run("cHS")
+    trace = env.rollout()
+    stance = trace["phase"] == int(Phase.STANCE)
+    assert info["obstacle_cleared"] and stance.sum() * 1e-3 >= env.controller.machine.detector.stance_hold
+    assert np.abs(trace["tau_knee"][stance]).max() < 0.5 * env.params.knee_motor.tau_peak
+    assert trace["foot_height"][stance].max() < 0.005
 
 
 def test_the_first_stance_sweep_estimates_the_hips_run():

@@ -109,8 +109,34 @@ def test_event_sequence_of_one_in_place_hop():
     # in flight did not fire the touchdown, the compression did, ~ 10 ms after contact
     t_contact = 20 + len(ramp(0.45, 0.51, 1.0) + ramp(0.51, 0.405, 1.0) + ramp(0.405, 0.5, 1.0)) + 100
     assert 0 < m.events[4].tick - t_contact <= 12
-    assert phases[-1] == P.STANCE and m.done
+    assert phases[-1] == P.STANCE and not m.done  # the stance is held (stance_hold) before the machine is done
     assert [int(p) for p in dict.fromkeys(phases)] == list(range(6))  # each phase once, in order
+
+
+@pytest.mark.parametrize("hold", [0.0, 0.05, 0.2])
+def test_the_last_stance_is_held_for_stance_hold_before_done(hold):
+    """done comes stance_hold after the last hop's STANCE began (0: on its first tick, the rule before), and the
+    machine stays in STANCE meanwhile."""
+    h, h_dot, theta_K = measured(hop_profile())
+    m = HopPhaseMachine("in_place", dt=DT, leg=FLEXION_LEG, detector=dataclasses.replace(JOINTS_ONLY, stance_hold=hold))
+    m.update(float(h[1]), float(h_dot[1]), float(theta_K[1]))
+    done_at = None
+    for k in range(2, len(h) + 400):
+        j = min(k, len(h) - 1)
+        if k == 20:
+            m.command_jump()
+        m.update(float(h[j]), float(h_dot[j]), float(theta_K[j]))
+        if m.done and done_at is None:
+            done_at = int(m.state[STATE_FIELDS.index("tick")])
+        assert m.phase == P.STANCE or not m.done
+    entry = next(e.tick for e in m.events if e.phase == P.STANCE)
+    assert done_at == entry + round(hold / DT)
+
+
+@pytest.mark.parametrize("value", [-0.1, math.nan, math.inf, "1"])
+def test_bad_stance_hold(value):
+    with pytest.raises(ValueError, match=rf"PhaseDetectorParams.stance_hold={value!r} is invalid; valid: a finite number >= 0"):
+        PhaseDetectorParams(stance_hold=value)
 
 
 def test_knee_limit_is_the_stop_as_a_flexion_in_either_reading():

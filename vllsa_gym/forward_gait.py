@@ -39,6 +39,9 @@ Rules (docs/model.md, "Forward gait (boom)", gives the reasons and the measureme
   retracts at once, without waiting for the slider, holds the tuck r_r while the
   predicted retracted foot is short of the far face and the hip rising or above
   the clear height, then extends to land.  After it v* = 0.
+* **The final stance** (STANCE, after the last hop has settled): the foot is held
+  where the landing left it (its measured d at the stance's entry, within the
+  reach), so the held stance starts without a step in the set-point.
 """
 
 from __future__ import annotations
@@ -303,16 +306,16 @@ class ForwardGait:
     def offsets(self, phase: int, tick: int) -> tuple[float, float]:
         """(Δd, Δh) [m] on the phase's set-point (Δd along the leg's d) at loop tick ``tick``: in EXTEND_BACK
         the placement, or the tuck while the obstacle hop holds it; the compression's and the push's no-slip
-        paths in a stance; (0, 0) elsewhere."""
+        paths in a stance, and in the final STANCE the foot's d at its entry; (0, 0) elsewhere."""
         st = self.state
         if phase == Phase.EXTEND_BACK and st[_LIFT_OFFS] > 0.0:
             if st[_LIFT_OFFS] == self.obstacle_hop and self.holding(tick):
                 return (self.travel * (self.d_r - self.d_e), self.h_r - self.h_e)
             return (self.travel * (st[_D_PLACE] - self.d_e), 0.0)
         if st[_IN_STANCE] != 0.0:
-            if phase == Phase.LANDING:
+            if phase == Phase.LANDING or phase == Phase.STANCE:
                 d = no_slip_path(st[_D_TD], st[_V_IN], (tick - st[_STANCE_START]) * self.dt, self.reach)
-                return (self.travel * (d - self.landing_d), 0.0)
+                return (self.travel * (d - (self.landing_d if phase == Phase.LANDING else self.d_0)), 0.0)
             if phase == Phase.EXTENSION:
                 d = no_slip_path(st[_D_PUSH], st[_V_STAR], (tick - st[_PUSH_START]) * self.dt, self.reach)
                 return (self.travel * (d - self.d_e), 0.0)
@@ -345,8 +348,11 @@ class ForwardGait:
             st[_D_PUSH] = d
         elif phase == Phase.RETRACTION:  # lift-off: the push's sweep and speed, the plan, the placement
             self._lift_off(tick, d, h, h_dot)
-        elif phase == Phase.STANCE:
-            st[_IN_STANCE] = 0.0
+        elif phase == Phase.STANCE:  # the final stance holds the foot where the landing left it
+            st[_STANCE_START] = tick
+            st[_D_TD] = d
+            st[_V_IN] = 0.0
+            st[_IN_STANCE] = 1.0
 
     def _lift_off(self, tick: int, d: float, h: float, h_dot: float) -> None:
         st = self.state

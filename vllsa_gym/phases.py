@@ -15,7 +15,8 @@ LANDING       r_e (***) landing   yes      high        settled (|ḣ| small for 
                                                        ``continuous_hops`` and hops left, once
                                                        crouched (h ≤ h_0 + stance_tol) → EXTENSION
 STANCE        r_0       landing   yes      (**)        settled at r_0 → next hop,
-                                                       terminal after n_hops
+                                                       terminal after n_hops (done once
+                                                       held for ``stance_hold``)
 ============  ========  ========  =======  ==========  ==========================
 
 (*) The paper's VS robot "waits for the change to low stiffness" before it
@@ -57,8 +58,10 @@ force from the motor currents of their CAN feedback.
   Either needs the conditions for ``td_confirm_time`` in a row.  Thresholds
   and measurements: docs/model.md, "Touchdown from the motor current".
 * Settled.  |ḣ| < ``settle_speed`` for ``settle_time`` in a row (in STANCE
-  also |h − h_0| ≤ ``reach_tol``), after the compression has bottomed out and
-  the rebound died.
+  also |h − h_0| ≤ ``stance_tol``), after the compression has bottomed out and
+  the rebound died.  The leg's length alone is measured, so a rebound's flight (in place, after
+  the landing's re-extension toward h_e) can count as settled: the held final
+  stance (``stance_hold``) then contains the re-landing.
 
 Ticks: ``reset`` stamps tick 0; each ``update`` is the next tick (1, 2, ...);
 ``command_jump`` stamps the current tick.  Time in phase is
@@ -176,6 +179,10 @@ class PhaseDetectorParams:
     """Longest EXTEND_BACK without a detected touchdown [s]."""
     landing_timeout: float = 1.5
     """Longest LANDING before STANCE anyway [s]."""
+    stance_hold: float = 1.0
+    """How long the last hop's STANCE is held before the machine is done [s] (the paper's stance after the
+    hops, where Fig. 6i and 7d read the static power; 1 s outlasts the slowest modelled stiffness switch, the
+    boom's 0.62 s at h_e, docs/model.md); 0: done on the stance's first tick."""
 
     def __post_init__(self):
         if self.touchdown not in TOUCHDOWN_DETECTORS:
@@ -189,15 +196,27 @@ class PhaseDetectorParams:
                 if not isinstance(value, bool):
                     raise ValueError(f"PhaseDetectorParams.until_apex={value!r} is invalid; valid: True or False")
                 continue
+            valid = {"arm_speed": "a number > 0 (finite)",
+                     "stance_hold": "a finite number >= 0"}.get(f.name, "a number > 0")
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"PhaseDetectorParams.{f.name}={value!r} is invalid; valid: a number > 0")
+                raise ValueError(f"PhaseDetectorParams.{f.name}={value!r} is invalid; valid: {valid}")
             if f.name == "arm_speed":
                 ok = math.isfinite(value)
+            elif f.name == "stance_hold":
+                ok = math.isfinite(value) and value >= 0
             else:
                 ok = value > 0 and not math.isnan(value)  # timeouts may be math.inf
             if not ok:
-                raise ValueError(f"PhaseDetectorParams.{f.name}={value!r} is invalid; valid: a number > 0"
-                                 + (" (finite)" if f.name == "arm_speed" else ""))
+                raise ValueError(f"PhaseDetectorParams.{f.name}={value!r} is invalid; valid: {valid}")
+
+
+def vs_schedule(gains: HopGainSet) -> tuple[bool, ...]:
+    """The paper's VS (bang-bang) schedule, the stiffness command by phase (indexed by the phase's integer value,
+    True = high): low while the leg retracts (Sec. IV-B), high otherwise, and in STANCE
+    ``gains.stance_high_stiffness`` (the boom's stance lowers it, Sec. V-B).  The one definition the phase
+    machine's ``want_high_stiffness``, the bench's VS baseline and the robot runtime's VS policy all read."""
+    high = {Phase.RETRACTION: False, Phase.STANCE: bool(gains.stance_high_stiffness)}
+    return tuple(high.get(p, True) for p in Phase)
 
 
 class HopPhaseMachine:
@@ -206,7 +225,8 @@ class HopPhaseMachine:
     Args:
         gains: a :class:`~vllsa_gym.vmc.HopGainSet` or its name ("in_place", "boom").
         dt: controller tick [s].
-        n_hops: hops to perform after the jump command; STANCE is terminal after them.
+        n_hops: hops to perform after the jump command; STANCE is terminal after them (held for
+            ``detector.stance_hold``, then :attr:`done`).
         detector: event thresholds, default :class:`PhaseDetectorParams`.
         leg: leg parameters (θ_K,max for the knee-limit event, M_1 for the touchdown load).
         retraction_bound: the derived bound on RETRACTION [s] where ``detector.retraction_timeout`` is None
@@ -252,6 +272,7 @@ class HopPhaseMachine:
         self.knee_clear = leg.knee_range[0] + det.knee_limit_margin  # "current": off the extension stop (flexion)
         self.n_td = max(1, math.ceil(det.td_confirm_time / self.dt - 1e-9))
         self.n_settle = max(1, math.ceil(det.settle_time / self.dt - 1e-9))
+        self.n_hold = math.ceil(det.stance_hold / self.dt - 1e-9)  # ticks the last STANCE is held (0: none)
         self.td_depth = g.h_e - det.td_compression  # touchdown needs h <= this [m]
         self.td_rate = -det.td_speed  # ... and h_dot <= this [m/s]
         self.arm_rate = det.arm_speed
@@ -268,14 +289,12 @@ class HopPhaseMachine:
                    P.LANDING: g.landing, P.STANCE: g.landing}
         contact = {P.INITIAL: True, P.EXTENSION: True, P.RETRACTION: False, P.EXTEND_BACK: False,
                    P.LANDING: True, P.STANCE: True}
-        high = {P.INITIAL: True, P.EXTENSION: True, P.RETRACTION: False, P.EXTEND_BACK: True,
-                P.LANDING: True, P.STANCE: g.stance_high_stiffness}
         # per-phase tables, indexed by the phase's integer value
         self.target_t = tuple(tuple(map(float, targets[p])) for p in P)
         self.kp_t = tuple(gain_of[p].kp for p in P)
         self.kd_t = tuple(gain_of[p].kd for p in P)
         self.contact_t = tuple(contact[p] for p in P)
-        self.high_t = tuple(high[p] for p in P)
+        self.high_t = vs_schedule(g)
         if det.retraction_timeout is not None:
             self.retraction_timeout = det.retraction_timeout
         else:
@@ -344,8 +363,9 @@ class HopPhaseMachine:
 
     @property
     def done(self) -> bool:
-        """True once the last hop has settled in STANCE."""
-        return self.state[_PHASE] == _STANCE and self.state[_HOPS] >= self.n_hops
+        """True once the last hop's STANCE has been held for ``detector.stance_hold``."""
+        st = self.state
+        return st[_PHASE] == _STANCE and st[_HOPS] >= self.n_hops and st[_TICK] - st[_START] >= self.n_hold
 
     @property
     def r_d(self):

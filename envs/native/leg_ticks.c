@@ -332,9 +332,10 @@ static void gait_offsets(const double *cfg, const double *st, int phase, double 
       *dd = s * (st[ST_GT_D_PLACE] - cfg[CFG_GT_D_E]);
     }
   } else if (st[ST_GT_IN_STANCE] != 0.0) {
-    if (phase == PHASE_LANDING) {
+    if (phase == PHASE_LANDING || phase == PHASE_STANCE) {
       double t = (st[ST_LOOP_TICK] - st[ST_GT_STANCE_START]) * cfg[CFG_GT_DT];
-      *dd = s * (no_slip_path(st[ST_GT_D_TD], st[ST_GT_V_IN], t, cfg[CFG_GT_REACH]) - cfg[CFG_GT_LANDING_D]);
+      *dd = s * (no_slip_path(st[ST_GT_D_TD], st[ST_GT_V_IN], t, cfg[CFG_GT_REACH])
+                 - (phase == PHASE_LANDING ? cfg[CFG_GT_LANDING_D] : cfg[CFG_GT_D_0]));
     } else if (phase == PHASE_EXTENSION) {
       double t = (st[ST_LOOP_TICK] - st[ST_GT_PUSH_START]) * cfg[CFG_GT_DT];
       *dd = s * (no_slip_path(st[ST_GT_D_PUSH], st[ST_GT_V_STAR], t, cfg[CFG_GT_REACH]) - cfg[CFG_GT_D_E]);
@@ -394,8 +395,11 @@ static void gait_on_phase(const double *cfg, double *st, int phase, double d, do
     st[ST_GT_D_PUSH] = d;
   } else if (phase == PHASE_RETRACTION) {
     gait_lift_off(cfg, st, d, h, h_dot);
-  } else if (phase == PHASE_STANCE) {
-    st[ST_GT_IN_STANCE] = 0.0;
+  } else if (phase == PHASE_STANCE) { /* the final stance holds the foot where the landing left it */
+    st[ST_GT_STANCE_START] = tick;
+    st[ST_GT_D_TD] = d;
+    st[ST_GT_V_IN] = 0.0;
+    st[ST_GT_IN_STANCE] = 1.0;
   }
 }
 
@@ -678,7 +682,8 @@ static int run_ticks(const mjModel *m, mjData *d, const double *cfg, double *st,
     done++;
     if (!check_end) continue;
     if (out[OUT_LANDED] >= -0.5) out[OUT_LIFT] = out[OUT_LIFT] + cfg[CFG_W_LIFT] * out[OUT_LANDED];
-    int ended = st[ST_PM_PHASE] == PHASE_STANCE && st[ST_PM_HOPS] >= cfg[CFG_N_HOPS];
+    int ended = st[ST_PM_PHASE] == PHASE_STANCE && st[ST_PM_HOPS] >= cfg[CFG_N_HOPS]
+                && st[ST_PM_TICK] - st[ST_PM_START] >= cfg[CFG_N_HOLD]; /* HopPhaseMachine.done */
     if (cfg[CFG_BOOM] != 0.0) { /* BoomHopEnv._step_terms and _ended */
       double a = arc(cfg, d);
       out[OUT_PROGRESS] += cfg[CFG_W_PROGRESS] * (a - st[ST_ARC_LAST]);
