@@ -10,9 +10,12 @@ Per episode the per-tick trace of the env gives (SI units, powers electrical):
 * ``peak_power``: the largest hip and knee motor power in each phase of the
   paper's figures: jump (EXTENSION), retraction (RETRACTION), landing
   (LANDING) and stance (STANCE) [W];
+* ``static_power``: the hip and knee power of the held final stance once the
+  slider is at its setting [W] (the paper's "static power in stance");
 * ``energy``: electrical energy of the hip, knee and stiffness motors [J], and
   the stiffness motor's share of the total; ``slider_travel``, how far the slider
-  moved [m] (a VS schedule whose slider never moves hops as a constant mode);
+  moved in the hops, before the final stance [m] (a VS schedule whose slider never
+  moves there hops as a constant mode);
 * boom only: ``cleared`` (passed the obstacle without touching it).
 
 Episodes are appended to ``<out>/episodes.jsonl`` as they end, so an
@@ -71,7 +74,10 @@ class EpisodeResult:
     arc_reached: float = math.nan
     """Boom: the hip's farthest arc from the start [m] (NaN in place)."""
     slider_travel: float = math.nan
-    """How far the slider moved over the episode, max x − min x [m] (0: it never left its setting)."""
+    """How far the slider moved in the hops, max x − min x over the ticks before the final STANCE [m] (0: it
+    never left its setting there)."""
+    static_power: dict[str, float] = field(default_factory=lambda: {"hip": math.nan, "knee": math.nan})
+    """Hip and knee power of the held final stance [W] (:func:`static_stance_power`; NaN without one)."""
 
     def key(self) -> tuple[str, str, int]:
         """Identity of the episode for resuming."""
@@ -101,6 +107,27 @@ def episode_metrics(trace: dict[str, np.ndarray]) -> tuple[dict, dict]:
     return peaks, energy
 
 
+def static_stance_power(trace: dict[str, np.ndarray], tolerance: float) -> dict[str, float]:
+    """The paper's static power in stance (Fig. 6i purple, Fig. 7d yellow bars) per joint motor [W]: the mean
+    electrical power over the stance's last ticks with the slider at its commanded setting (|x − x_cmd| ≤
+    ``tolerance`` [m]) in a row, i.e. after the stance's last stiffness change, so a VS leg's stance is read
+    once its switch is over; NaN without a stance or with the slider still moving at its end."""
+    stance = np.flatnonzero(trace["phase"] == int(Phase.STANCE))
+    held = np.abs(trace["slider_x"][stance] - trace["slider_target"][stance]) <= tolerance
+    if not held.size or not held[-1]:
+        return {"hip": math.nan, "knee": math.nan}
+    moving = np.flatnonzero(~held)
+    ticks = stance[moving[-1] + 1 if moving.size else 0:]
+    return {m: float(trace[f"power_{m}"][ticks].mean()) for m in ("hip", "knee")}
+
+
+def slider_travel_in_hops(trace: dict[str, np.ndarray]) -> float:
+    """max x − min x of the slider [m] over the ticks before the final STANCE (every tick without one)."""
+    stance = np.flatnonzero(trace["phase"] == int(Phase.STANCE))
+    x = trace["slider_x"][:stance[0]] if stance.size else trace["slider_x"]
+    return float(x.max() - x.min()) if x.size else 0.0
+
+
 def run_episode(env, policy, env_id: str, name: str, seed: int, reset_options: dict) -> EpisodeResult:
     """Run one episode of ``policy`` in ``env`` (made with ``record_ticks=True``)."""
     obs, info = env.reset(seed=seed, options=reset_options or None)
@@ -125,7 +152,8 @@ def run_episode(env, policy, env_id: str, name: str, seed: int, reset_options: d
         sim_error=info.get("sim_error", ""), hip_rise=hip_rise,
         collided=bool(info["collided"]) if boom else None,
         arc_reached=float(trace["arc"].max()) if boom else math.nan,
-        slider_travel=float(trace["slider_x"].max() - trace["slider_x"].min()),
+        slider_travel=slider_travel_in_hops(trace),
+        static_power=static_stance_power(trace, env.unwrapped.loop.tolerance),
     )
 
 
@@ -275,6 +303,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
                 "energy": {m: float(np.mean([r.energy[m] for r in rs])) for m in MOTORS},
                 "slider_share": float(np.mean([r.slider_share for r in rs])),
                 "slider_travel_mean": float(np.mean([r.slider_travel for r in rs])),
+                "static_power": {m: float(np.mean([r.static_power[m] for r in rs])) for m in ("hip", "knee")},
                 "sim_errors": sum(bool(r.sim_error) for r in rs),
             }
             if rs[0].cleared is not None:
@@ -291,12 +320,14 @@ def markdown(summary: dict) -> str:
     parts = []
     for env_id, rows in summary.items():
         boom = any("cleared" in r for r in rows.values())
-        head = ["policy", "lift [m]", "hip rise [m]", *(f"knee peak {g} [W]" for g in PHASE_GROUPS), "hip peak jump [W]",
-                "E hip [J]", "E knee [J]", "E slider [J]", "slider share"] + (["cleared"] if boom else [])
+        head = ["policy", "lift [m]", "hip rise [m]", *(f"knee peak {g} [W]" for g in PHASE_GROUPS),
+                "knee static stance [W]", "hip peak jump [W]", "E hip [J]", "E knee [J]", "E slider [J]",
+                "slider share"] + (["cleared"] if boom else [])
         lines = [f"### {env_id}", "", "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
         for name, r in rows.items():
             cells = [name, f"{r['lift_mean']:.3f} ± {r['lift_sd']:.3f}", f"{r['hip_rise_mean']:.3f}",
-                     *(f"{r['peak_power'][g]['knee']:.0f}" for g in PHASE_GROUPS), f"{r['peak_power']['jump']['hip']:.0f}",
+                     *(f"{r['peak_power'][g]['knee']:.0f}" for g in PHASE_GROUPS),
+                     f"{r['static_power']['knee']:.2f}", f"{r['peak_power']['jump']['hip']:.0f}",
                      *(f"{r['energy'][m]:.1f}" for m in MOTORS), f"{100 * r['slider_share']:.1f} %"]
             if boom:
                 cells.append(f"{100 * r.get('cleared', 0.0):.0f} %")

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import vllsa_gym.envs  # noqa: F401
-from vllsa_gym.baselines.bench import PHASE_GROUPS, PolicySpec, load_results, run_bench, summarize
+from vllsa_gym.baselines.bench import (PHASE_GROUPS, PolicySpec, load_results, run_bench, slider_travel_in_hops,
+                                       static_stance_power, summarize)
 from vllsa_gym.baselines.modes import BASELINES, get_baseline
 from vllsa_gym.phases import Phase
 
@@ -69,6 +70,38 @@ def test_the_bench_vs_and_the_robot_vs_are_one_schedule(env_id):
     stance = np.zeros(OBS_SIZE)
     stance[PHASE_OFFSET + int(Phase.STANCE)] = 1.0
     assert (bench.act(stance) == high) == gains.stance_high_stiffness
+
+
+def test_static_stance_power_is_read_once_the_slider_is_at_its_setting():
+    """The stance's static power averages the stance's last ticks with the slider at its commanded setting: the
+    ticks before a VS stance's switch, the switch (the slider on its way) and every other phase are left out."""
+    phase = np.array([Phase.LANDING] * 3 + [Phase.STANCE] * 7)
+    target = np.array([0.098] * 4 + [0.038] * 6)  # the stance's first tick still at the landing's setting
+    x = np.array([0.098] * 3 + [0.098, 0.098, 0.08, 0.05, 0.038, 0.03805, 0.038])
+    trace = {"phase": phase.astype(int), "slider_x": x, "slider_target": target,
+             "power_knee": np.array([50.0, 40, 30, 20, 9, 8, 7, 1.0, 2.0, 3.0]), "power_hip": np.arange(10.0)}
+    assert static_stance_power(trace, 1e-4) == {"hip": pytest.approx(8.0), "knee": pytest.approx(2.0)}
+    trace["slider_x"][-1] = 0.039  # still moving at the stance's end: no static stance
+    assert all(np.isnan(v) for v in static_stance_power(trace, 1e-4).values())
+    trace["phase"][:] = int(Phase.LANDING)  # no stance
+    assert all(np.isnan(v) for v in static_stance_power(trace, 1e-4).values())
+
+
+def test_the_booms_vs_stance_lowers_the_stiffness_and_the_static_power(tmp_path):
+    """On the boom VS's final stance commands low stiffness (Fig. 7d): the slider leaves the high setting in
+    the held stance and the bench reads its static power after the switch, below cHS's."""
+    specs = [PolicySpec(name, BASELINES[name].make_policy, BASELINES[name].env_kwargs) for name in ("cHS", "VS")]
+    results = {r.policy: r for r in run_bench(["vllsa_gym/BoomHop-v0"], specs, 1, tmp_path, progress=False)}
+    assert results["VS"].static_power["knee"] < results["cHS"].static_power["knee"]
+    assert results["cHS"].slider_travel == 0.0
+
+
+def test_slider_travel_is_the_hops_before_the_final_stance():
+    phase = np.array([Phase.EXTENSION, Phase.RETRACTION, Phase.LANDING, Phase.STANCE, Phase.STANCE]).astype(int)
+    trace = {"phase": phase, "slider_x": np.array([0.098, 0.090, 0.098, 0.06, 0.038])}
+    assert slider_travel_in_hops(trace) == pytest.approx(0.008)  # the stance's 60 mm switch is not the hops'
+    trace["phase"][:] = int(Phase.LANDING)
+    assert slider_travel_in_hops(trace) == pytest.approx(0.060)  # no final stance: every tick
 
 
 def test_dmd_runs_with_the_spring_disconnected():
