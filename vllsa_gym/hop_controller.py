@@ -60,13 +60,19 @@ def extension_deflection(gains: HopGainSet, params: RobotParams) -> float:
     return min(max((flexion - leg.flexion(spring.theta0)) / spring.i, 0.0), spring.q_max)
 
 
+def stiffness_positions(gains: HopGainSet, params: RobotParams) -> tuple[float, float]:
+    """(x_low, x_high) [m], the slider positions of a gain set's low and high stiffness
+    (:data:`STIFFNESS_SETTINGS`, Fig. 6/7 captions) on ``params``' spring."""
+    settings, actuator = STIFFNESS_SETTINGS[gains.name], VLLSA(params.spring)
+    return actuator.slider_position_for(settings.low), actuator.slider_position_for(settings.high)
+
+
 @lru_cache(maxsize=64)  # a switching run per parameter set, not per env
 def hs_ls_switch_time(gains: HopGainSet, params: RobotParams) -> float:
     """The slider model's HS→LS switch time [s] of a gain set's stiffness settings (high → low, Fig. 6/7
     captions) at the extension's deflection q_e (:func:`extension_deflection`): what the VS leg waits for
     in the air (``inf`` if the drive stalls)."""
-    settings, actuator = STIFFNESS_SETTINGS[gains.name], VLLSA(params.spring)
-    x_high, x_low = actuator.slider_position_for(settings.high), actuator.slider_position_for(settings.low)
+    x_low, x_high = stiffness_positions(gains, params)
     time, _ = switching_run(params.spring, params.slider, x_high, x_low, extension_deflection(gains, params))
     return float(time)
 
@@ -126,9 +132,7 @@ class HopController:
         self.observer = FootLoadObserver(leg_inertia(MOUNT_OF_GAINS[self.gains.name]), dt)
         """The ground's force on the foot from the currents and the joints (the touchdown detector's load)."""
         self.actuator = VLLSA(self.params.spring)
-        settings = STIFFNESS_SETTINGS[self.gains.name]
-        self.x_low = self.actuator.slider_position_for(settings.low)
-        self.x_high = self.actuator.slider_position_for(settings.high)
+        self.x_low, self.x_high = stiffness_positions(self.gains, self.params)
         spring = self.params.spring
         self.theta0, self.ratio, self.q_max = self.params.leg.flexion(spring.theta0), spring.i, spring.q_max
         """The nominal spring's knee geometry the torque estimate uses: θ0 as a flexion [rad] (θ0 + c, the knee

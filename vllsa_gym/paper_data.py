@@ -34,6 +34,7 @@ REMARK1_TORQUE_BOUND = 8.0
 REMARK1_Q = 20 * _DEG
 
 # Sec. III-C, Fig. 4c: LS (35 mm) <-> HS (70 mm) switching times [s] by deflection group.
+SWITCH_STROKE = 0.035  # the slider travel of those switches, 70 mm - 35 mm [m]
 SWITCH_Q_SMALL = tuple(d * _DEG for d in (0, 4, 8, 12))
 SWITCH_Q_LARGE = tuple(d * _DEG for d in (16, 20))
 SWITCH_TIME = {
