@@ -11,9 +11,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 from vllsa_gym.baselines.bench import percent_change
-from vllsa_gym.hop_controller import hs_ls_switch_time
-from vllsa_gym.paper_data import P0_NO_LOAD, SWITCH_TIME
+from vllsa_gym.hop_controller import hs_ls_switch_time, stiffness_positions
+from vllsa_gym.paper_data import P0_NO_LOAD, SWITCH_STROKE, SWITCH_TIME
 from vllsa_gym.params import JointMotorParams, RobotParams
+from vllsa_gym.phases import PhaseDetectorParams
 from vllsa_gym.vmc import BOOM_GAINS
 
 IN_PLACE = "vllsa_gym/InPlaceHop-v0"
@@ -70,8 +71,9 @@ def in_place_claims(rows: dict) -> list[Claim]:
 def boom_claims(rows: dict) -> list[Claim]:
     """Claims of Sec. V-B from the boom summary rows."""
     cleared = {m: rows[m].get("cleared", 0.0) for m in MODES}
-    knee = {g: percent_change(rows["VS"]["peak_power"][g]["knee"], rows["cHS"]["peak_power"][g]["knee"])
-            for g in ("retraction", "stance")}
+    retraction = percent_change(rows["VS"]["peak_power"]["retraction"]["knee"],
+                                rows["cHS"]["peak_power"]["retraction"]["knee"])
+    stance = percent_change(rows["VS"]["static_power"]["knee"], rows["cHS"]["static_power"]["knee"])
     knee_energy = percent_change(rows["VS"]["energy"]["knee"], rows["cHS"]["energy"]["knee"])
     share = 100 * rows["VS"]["slider_share"]
     sec = "V-B forward"
@@ -82,10 +84,9 @@ def boom_claims(rows: dict) -> list[Claim]:
         Claim(sec, "cHS and VS clear it", "both clear",
               f"cHS {100 * cleared['cHS']:.0f} %, VS {100 * cleared['VS']:.0f} % of episodes clear",
               cleared["cHS"] == 1 and cleared["VS"] == 1),
-        Claim(sec, "VS vs cHS knee peak power at retraction", "≈ −50 %", f"{knee['retraction']:+.0f} %",
-              abs(knee["retraction"] + 50) <= 15),
-        Claim(sec, "VS vs cHS knee peak power in stance", "≈ −68 %", f"{knee['stance']:+.0f} %",
-              abs(knee["stance"] + 68) <= 15),
+        Claim(sec, "VS vs cHS knee peak power at retraction", "≈ −50 %", f"{retraction:+.0f} %",
+              abs(retraction + 50) <= 15),
+        Claim(sec, "VS vs cHS knee static power in stance", "≈ −68 %", f"{stance:+.0f} %", abs(stance + 68) <= 15),
         Claim(sec, "VS vs cHS knee energy", "−42.8 %", f"{knee_energy:+.1f} %", abs(knee_energy + 42.8) <= 10),
         Claim(sec, "stiffness motor share of all energy (VS)", "2.2 %", f"{share:.1f} %", abs(share - 2.2) <= 1.0),
     ]
@@ -113,11 +114,13 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("joints-only touchdown", {"phase_detector": {"touchdown": "joints"}}),
     ("knee leading on the boom", {"knee_side": "leading"}),
     ("slider wait past the apex", {"phase_detector": {"until_apex": False}}),
+    ("stance held 0.5 s", {"phase_detector": {"stance_hold": 0.5}}),
+    ("stance held 2 s", {"phase_detector": {"stance_hold": 2.0}}),
 )
 """The model variants of the sensitivity table: (label, env keyword arguments); the default model is the 48 V
 bus, the datasheet's ω_nl, the offset knee reading, the retraction bound derived from the slider model, the
-measured breakaway law extrapolated beyond 70 mm, touchdown from the motor current and the leg clamped to the
-boom with its knee trailing."""
+measured breakaway law extrapolated beyond 70 mm, touchdown from the motor current, the leg clamped to the
+boom with its knee trailing and the stance after the hops held 1 s."""
 BOOM_ONLY = ("knee_side",)
 """Keyword arguments only the boom takes: a variant of them runs the boom alone and keeps the default's in-place
 episodes (it cannot change them)."""
@@ -127,6 +130,12 @@ NOT_VARIED: tuple[str, ...] = ()
 
 OBSTACLE_SWEEP = (0.06, 0.12, 0.18, 0.24, 0.30)
 """Obstacle heights [m] of the boom sweep (the paper's is 0.24 m)."""
+
+
+def boom_switch_travel(params: RobotParams | None = None) -> float:
+    """The slider's travel [m] between the boom's high and low settings (65 and 11 N·m/rad, Fig. 7 caption)."""
+    x_low, x_high = stiffness_positions(BOOM_GAINS, params or RobotParams())
+    return abs(x_high - x_low)
 
 
 def reproduce(run: Callable[..., dict], episodes: int, command: str) -> tuple[str, dict]:
@@ -178,8 +187,8 @@ def sensitivity_table(default: list[Claim], variants: dict[str, list[Claim]]) ->
     lines = ["## Sensitivity", "",
              "Whether each claim holds on the default model (48 V bus, datasheet ω_nl, knee reading θ_K = flexion"
              " − 27.27°, retraction bound derived from the slider model, the slider's breakaway law extrapolated"
-             " beyond 70 mm, touchdown from the motor current, the knee trailing on the boom) and with one choice"
-             " changed at a time (all modes alike).", "",
+             " beyond 70 mm, touchdown from the motor current, the knee trailing on the boom, the stance after the"
+             " hops held 1 s) and with one choice changed at a time (all modes alike).", "",
              "| claim | default | " + " | ".join(labels) + " |",
              "| --- | --- | " + " | ".join("---" for _ in labels) + " |"]
     mark = {True: "yes", False: "no"}
@@ -252,7 +261,9 @@ def why(summary: dict) -> str:
                 " VS leg starts later in its flight, after waiting at h_e for its HS→LS switch (VS's foot"
                 f" lift {percent_change(rows['VS']['lift_mean'], rows['dMD']['lift_mean']):+.1f} % over dMD,"
                 f" {percent_change(rows['VS']['lift_mean'], rows['cHS']['lift_mean']):+.1f} % over cHS; the paper:"
-                " +37.8 %, +17.4 %).",
+                " +37.8 %, +17.4 %). The constant modes' tuck, at the knee's speed limit, is over in about 65 ms, so"
+                " their foot peaks early in the climb; VS's comes at its apex (the timings in `docs/model.md`,"
+                " \"What the paper's controller does in this model\").",
                 f"* **Energy order.** VS's slider switches twice a hop (HS→LS in the air, back in stance) and draws"
                 f" {slider['VS']:.1f} J against {slider['cHS']:.1f} J for a constant mode"
                 f" ({100 * rows['VS']['slider_share']:.1f} % of VS's energy; the paper: 2.2 %), which puts VS's total"
@@ -265,8 +276,12 @@ def why(summary: dict) -> str:
     if BOOM in summary and all(m in summary[BOOM] for m in MODES):
         rows = summary[BOOM]
         cleared = ", ".join(f"{m} {100 * rows[m].get('cleared', 0.0):.0f} %" for m in MODES)
-        stance = rows["cHS"]["peak_power"]["stance"]["knee"]
+        static = {m: rows[m]["static_power"]["knee"] for m in ("cHS", "VS")}
+        stance_change = percent_change(static["VS"], static["cHS"])
         switch = hs_ls_switch_time(BOOM_GAINS, RobotParams())
+        travel = boom_switch_travel()
+        # the paper's own switching speed over its measured stroke (Fig. 4c, q <= 12 deg), both directions
+        at_paper_speed = [travel / SWITCH_STROKE * SWITCH_TIME[(way, "small")] for way in ("LS->HS", "HS->LS")]
         knee_energy = percent_change(rows["VS"]["energy"]["knee"], rows["cHS"]["energy"]["knee"])
         vs_retract = percent_change(rows["VS"]["peak_power"]["retraction"]["knee"],
                                     rows["cHS"]["peak_power"]["retraction"]["knee"])
@@ -282,11 +297,16 @@ def why(summary: dict) -> str:
                 f" way for every mode (`docs/model.md`, \"Forward gait (boom)\"); the hip's farthest arc, the hops"
                 f" and the episodes that end on the obstacle: {reach}. The VS leg's 65 → 11 N·m/rad switch takes"
                 f" {switch:.2f} s in the slider model at h_e (the slider at 98 mm, beyond the paper's measured"
-                " 35-70 mm), longer than a flight: in the first hops it tucks at the flight's apex, in the obstacle hop"
+                " 35-70 mm), longer than a flight; even at the paper's own measured speed (35 mm in"
+                f" {SWITCH_TIME[('LS->HS', 'small')]:.2f}-{SWITCH_TIME[('HS->LS', 'small')]:.2f} s, Fig. 4c) its"
+                f" {1000 * travel:.1f} mm of travel would take {at_paper_speed[0]:.2f}-{at_paper_speed[1]:.2f} s,"
+                " against about 0.2 s from lift-off to the apex (`docs/model.md`, \"VS against cHS on the boom\")."
+                " In the first hops it tucks at the flight's apex, in the obstacle hop"
                 f" at once, and its slider moves {1000 * rows['VS'].get('slider_travel_mean', float('nan')):.1f} mm"
-                " over an episode on average"
+                " in an episode's hops on average"
                 f" ({1000 * rows['cHS'].get('slider_travel_mean', float('nan')):.1f} mm for cHS): "
-                + ("it never leaves the high setting, so on the boom VS hops at cHS's stiffness and clears as cHS does, "
+                + ("it never leaves the high setting in the hops, so on the boom VS hops at cHS's stiffness and clears"
+                   " as cHS does, "
                    if rows["VS"].get("slider_travel_mean", 1.0) < 1e-3 else "")
                 + f"its knee peaks in the tuck {vs_retract:+.0f} % against cHS (the paper: ≈ −50 %) and its knee"
                 f" energy is {knee_energy:+.1f} % against cHS (the paper: −42.8 %; per phase in `docs/model.md`). The"
@@ -299,8 +319,12 @@ def why(summary: dict) -> str:
                 f" ({100 * rows['VS']['slider_share']:.1f} %): the paper's switching power and its 2.2 % share hold"
                 f" together only if its joint motors drew {needed * hops_vs / max(others['VS'], 1e-9):.1f}× what the"
                 " datasheet-motor model draws.",
-                f"* **Stance power on the boom.** An episode ends when its last hop has settled, on its first STANCE"
-                f" tick, so the stance has no time in it: cHS's knee peaks at {stance:.0f} W there, and VS's change"
-                " relative to it measures nothing (the paper's stance is a held posture after the hops)."]
+                f"* **Stance power on the boom.** After the hops the leg holds its stance for"
+                f" {PhaseDetectorParams().stance_hold:g} s (`stance_hold`, `docs/model.md`); VS commands low stiffness"
+                " there (Fig. 7d) and the bench reads each mode's static power once the slider is at its setting."
+                f" The knee's: cHS {static['cHS']:.2f} W, VS {static['VS']:.2f} W ({stance_change:+.0f} %; the paper:"
+                " ≈ −68 %). Held still, a drive draws its copper loss R·I², quadratic in the torque it holds"
+                " against the spring's, so a cut in the holding torque shows squared in the static power (the"
+                " torques are in `docs/model.md`, \"VS against cHS on the boom\")."]
     out += ["", "The modelling choices behind this are in `docs/model.md`."]
     return "\n".join(out)

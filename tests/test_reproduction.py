@@ -89,7 +89,8 @@ def test_report_derives_the_slider_share_bound_and_the_boom_reach_from_the_summa
         groups = {g: {"hip": 1.0, "knee": 100.0} for g in ("jump", "retraction", "landing", "stance")}
         return {"lift_mean": 0.2, "hip_rise_mean": 0.3, "energy": {"hip": hip, "knee": knee, "slider": slider},
                 "slider_share": slider / (hip + knee + slider), "peak_power": groups, "cleared": 0.0,
-                "collided": collided, "arc_reached_mean": arc, "hops_mean": hops}
+                "collided": collided, "arc_reached_mean": arc, "hops_mean": hops,
+                "static_power": {"hip": 1.0, "knee": 4.0 if slider < 10 else 1.0}}
 
     boom = {m: row(40.0, 60.0, 2.0, 1.0, 3.0, 0.0) for m in MODES}
     boom["VS"] = row(30.0, 30.0, 30.0, 1.37, 2.0, 1.0)
@@ -98,4 +99,5 @@ def test_report_derives_the_slider_share_bound_and_the_boom_reach_from_the_summa
     # VS draws 60 J in 2 hops = 30 J a hop: the paper's figures need 501·2/60 = 16.7× that
     assert "= 11.3 J" in text and "at least 501 J per hop" in text and "30 J per landed hop" in text
     assert "16.7×" in text
+    assert "cHS 4.00 W, VS 1.00 W (-75 %" in text  # the held stance's static power
     assert "VS 1.37 m in 2.0 hops, 100 % on the obstacle" in text and "dMD 1.00 m in 3.0 hops, 0 % on" in text
