@@ -62,7 +62,7 @@ as in-place.
 | ``n_hops`` | 1 in-place, 3 boom | hops in an episode |
 | ``settle_time`` | 0.3 | stance before the jump command [s] |
 | ``reset_noise_scale`` | 0.01 | half-width of the uniform noise on the initial θ_H, θ_K [rad] |
-| ``max_time`` | 3.0 in-place, 6.0 boom | time limit [s] (truncation) |
+| ``max_time`` | 2.0 in-place, 5.0 boom, plus the stance hold (3.0, 6.0 at its default 1 s) | time limit [s] (truncation) |
 | ``vllsa_connected`` | True | False: the spring is off the knee (dMD) |
 | ``energy_weight`` | 1e-3 | reward per joule |
 | ``lift_weight`` | 1.0 | reward per metre of foot lift (in-place) |
@@ -152,7 +152,8 @@ class LegHopEnv(MujocoAttributes, gym.Env):
     mount = "inplace"
     gains_name = "in_place"
     default_n_hops = 1
-    default_max_time = 3.0
+    hops_time = 2.0
+    """The default ``max_time`` before the stance hold: the settle, the hops and their landing [s]."""
     default_gait = None
 
     def __init__(self, action_mode: str = "binary", n_levels: int = DEFAULT_N_LEVELS,
@@ -172,7 +173,8 @@ class LegHopEnv(MujocoAttributes, gym.Env):
             valid = sorted(p for p in inspect.signature(LegHopEnv.__init__).parameters if p not in ("self", "unknown"))
             raise ValueError(f"unknown keyword argument(s) {sorted(unknown)} for {type(self).__name__}; valid: {valid}")
         n_hops = self.default_n_hops if n_hops is None else n_hops
-        max_time = self.default_max_time if max_time is None else max_time
+        detector = with_overrides(PhaseDetectorParams(), **_overrides("phase_detector", phase_detector or {}))
+        max_time = self.hops_time + detector.stance_hold if max_time is None else max_time  # a longer hold, a longer episode
         _check_int("decimation", decimation, 1)
         _check_int("n_hops", n_hops, 1)
         for name, value in (("settle_time", settle_time), ("reset_noise_scale", reset_noise_scale),
@@ -191,7 +193,6 @@ class LegHopEnv(MujocoAttributes, gym.Env):
             self.params = replace(self.params, hip_motor=hip, knee_motor=knee)
         if slider is not None:
             self.params = replace(self.params, slider=with_overrides(self.params.slider, **_overrides("slider", slider)))
-        detector = with_overrides(PhaseDetectorParams(), **_overrides("phase_detector", phase_detector or {}))
         if knee_range is not None:
             lo, hi = check_range("knee_range", knee_range, 0.0, np.pi)
             self.params = replace(self.params, leg=replace(self.params.leg, theta_K_min=lo, theta_K_max=hi))
@@ -494,7 +495,7 @@ class InPlaceHopEnv(LegHopEnv):
     mount = "inplace"
     gains_name = "in_place"
     default_n_hops = 1
-    default_max_time = 3.0
+    hops_time = 2.0
 
 
 class BoomHopEnv(LegHopEnv):
@@ -502,7 +503,7 @@ class BoomHopEnv(LegHopEnv):
     mount = "boom"
     gains_name = "boom"
     default_n_hops = 3
-    default_max_time = 6.0
+    hops_time = 5.0
     default_gait = "forward"
     fall_hip_height = FALL_HIP_HEIGHT
 

@@ -141,6 +141,21 @@ def test_in_place_hop_phase_order_and_info():
     assert info["stiffness"] == pytest.approx(24.0, rel=1e-6)  # the in-place high setting
 
 
+
+def test_a_longer_stance_hold_lengthens_the_default_time_limit():
+    """The default max_time is the hops' time plus the stance hold, so a longer hold is held, not cut: with a
+    2 s hold in place the episode was truncated at the old fixed 3 s, 1.58 s into its stance."""
+    env = gym.make("vllsa_gym/InPlaceHop-v0", phase_detector={"stance_hold": 2.0})
+    env.reset(seed=0)
+    term = trunc = False
+    while not (term or trunc):
+        _, _, term, trunc, info = env.step(1)
+    stance_entry = dict((p, t) for t, p in info["events"])["STANCE"]
+    assert term and not trunc
+    assert info["time"] - stance_entry * 1e-3 == pytest.approx(2.0, abs=0.021)  # held 2 s (one policy step)
+    assert gym.make("vllsa_gym/InPlaceHop-v0").unwrapped.max_ticks == 3000  # the default hold keeps 3 s
+    assert gym.make("vllsa_gym/BoomHop-v0").unwrapped.max_ticks == 6000
+
 def test_knee_range_widens_the_stop_and_deepens_the_crouch():
     wide = gym.make("vllsa_gym/InPlaceHop-v0", knee_range=KNEE_RANGE_RETRACT, record_ticks=True).unwrapped
     table = gym.make("vllsa_gym/InPlaceHop-v0", record_ticks=True).unwrapped
