@@ -116,6 +116,7 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("slider wait past the apex", {"phase_detector": {"until_apex": False}}),
     ("stance held 0.5 s", {"phase_detector": {"stance_hold": 0.5}}),
     ("stance held 2 s", {"phase_detector": {"stance_hold": 2.0}}),
+    ("stance held 4 s", {"phase_detector": {"stance_hold": 4.0}}),  # settled: docs/model.md, "How static the held stance is"
 )
 """The model variants of the sensitivity table: (label, env keyword arguments); the default model is the 48 V
 bus, the datasheet's ω_nl, the offset knee reading, the retraction bound derived from the slider model, the
@@ -325,6 +326,8 @@ def why(summary: dict) -> str:
                 f" The knee's: cHS {static['cHS']:.2f} W, VS {static['VS']:.2f} W ({stance_change:+.0f} %; the paper:"
                 " ≈ −68 %). Held still, a drive draws its copper loss R·I², quadratic in the torque it holds"
                 " against the spring's, so a cut in the holding torque shows squared in the static power (the"
-                " torques are in `docs/model.md`, \"VS against cHS on the boom\")."]
+                " torques are in `docs/model.md`, \"VS against cHS on the boom\"). After 1 s the stance is still settling;"
+                " it is static after about 3 s, and the variant \"stance held 4 s\" below reads the settled stance"
+                " (`docs/model.md`, \"How static the held stance is\")."]
     out += ["", "The modelling choices behind this are in `docs/model.md`."]
     return "\n".join(out)
