@@ -11,7 +11,8 @@ Per episode the per-tick trace of the env gives (SI units, powers electrical):
   paper's figures: jump (EXTENSION), retraction (RETRACTION), landing
   (LANDING) and stance (STANCE) [W];
 * ``static_power``: the hip and knee power of the held final stance once the
-  slider is at its setting [W] (the paper's "static power in stance");
+  slider is at its setting, over its last second at most [W] (the paper's "static
+  power in stance");
 * ``energy``: electrical energy of the hip, knee and stiffness motors [J], and
   the stiffness motor's share of the total; ``slider_travel``, how far the slider
   moved in the hops, before the final stance [m] (a VS schedule whose slider never
@@ -107,17 +108,26 @@ def episode_metrics(trace: dict[str, np.ndarray]) -> tuple[dict, dict]:
     return peaks, energy
 
 
-def static_stance_power(trace: dict[str, np.ndarray], tolerance: float) -> dict[str, float]:
+STATIC_WINDOW = 1.0
+"""The longest span a stance's static power averages [s], its end: about one and a half swings of the settling
+hip (docs/model.md, "How static the held stance is"), so a held stance longer than it is read settled."""
+
+
+def static_stance_power(trace: dict[str, np.ndarray], tolerance: float,
+                        window: float = STATIC_WINDOW) -> dict[str, float]:
     """The paper's static power in stance (Fig. 6i purple, Fig. 7d yellow bars) per joint motor [W]: the mean
     electrical power over the stance's last ticks with the slider at its commanded setting (|x − x_cmd| ≤
     ``tolerance`` [m]) in a row, i.e. after the stance's last stiffness change, so a VS leg's stance is read
-    once its switch is over; NaN without a stance or with the slider still moving at its end."""
+    once its switch is over, and of those the last ``window`` [s] at most (the trace's ``t``), so a long hold
+    is read once settled; NaN without a stance or with the slider still moving at its end."""
     stance = np.flatnonzero(trace["phase"] == int(Phase.STANCE))
     held = np.abs(trace["slider_x"][stance] - trace["slider_target"][stance]) <= tolerance
     if not held.size or not held[-1]:
         return {"hip": math.nan, "knee": math.nan}
     moving = np.flatnonzero(~held)
     ticks = stance[moving[-1] + 1 if moving.size else 0:]
+    t = trace["t"][ticks]
+    ticks = ticks[t > t[-1] - window - 1e-9]  # the last `window` s, both ends' ticks counted as in a 1 s hold
     return {m: float(trace[f"power_{m}"][ticks].mean()) for m in ("hip", "knee")}
 
 

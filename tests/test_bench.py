@@ -78,9 +78,12 @@ def test_static_stance_power_is_read_once_the_slider_is_at_its_setting():
     phase = np.array([Phase.LANDING] * 3 + [Phase.STANCE] * 7)
     target = np.array([0.098] * 4 + [0.038] * 6)  # the stance's first tick still at the landing's setting
     x = np.array([0.098] * 3 + [0.098, 0.098, 0.08, 0.05, 0.038, 0.03805, 0.038])
-    trace = {"phase": phase.astype(int), "slider_x": x, "slider_target": target,
+    trace = {"phase": phase.astype(int), "slider_x": x, "slider_target": target, "t": 1e-3 * np.arange(10),
              "power_knee": np.array([50.0, 40, 30, 20, 9, 8, 7, 1.0, 2.0, 3.0]), "power_hip": np.arange(10.0)}
     assert static_stance_power(trace, 1e-4) == {"hip": pytest.approx(8.0), "knee": pytest.approx(2.0)}
+    # of a longer held run, the last `window` seconds: here the last 2 ms, its two ends' ticks counted
+    assert static_stance_power(trace, 1e-4, window=0.002) == {"hip": pytest.approx(8.0), "knee": pytest.approx(2.0)}
+    assert static_stance_power(trace, 1e-4, window=0.001) == {"hip": pytest.approx(8.5), "knee": pytest.approx(2.5)}
     trace["slider_x"][-1] = 0.039  # still moving at the stance's end: no static stance
     assert all(np.isnan(v) for v in static_stance_power(trace, 1e-4).values())
     trace["phase"][:] = int(Phase.LANDING)  # no stance
@@ -94,6 +97,23 @@ def test_the_booms_vs_stance_lowers_the_stiffness_and_the_static_power(tmp_path)
     results = {r.policy: r for r in run_bench(["vllsa_gym/BoomHop-v0"], specs, 1, tmp_path, progress=False)}
     assert results["VS"].static_power["knee"] < results["cHS"].static_power["knee"]
     assert results["cHS"].slider_travel == 0.0
+
+
+def test_a_long_hold_is_read_over_its_settled_last_second():
+    """A 4 s hold's static power is its last second's (settled, docs/model.md), not the mean over the whole hold,
+    which carries the landing's settling (in place cHS: 1.57 W over 4 s against 1.35 W settled)."""
+    env = gym.make(IN_PLACE, record_ticks=True, phase_detector={"stance_hold": 4.0})
+    policy = get_baseline("cHS").make_policy(env)
+    obs, _ = env.reset(seed=0)
+    term = trunc = False
+    while not (term or trunc):
+        obs, _, term, trunc, _ = env.step(policy.act(obs))
+    trace = env.unwrapped.rollout()
+    stance = np.flatnonzero(trace["phase"] == int(Phase.STANCE))
+    static = static_stance_power(trace, env.unwrapped.loop.tolerance)["knee"]
+    assert static == pytest.approx(trace["power_knee"][stance[-1001:]].mean())
+    assert abs(static - trace["power_knee"][stance[-2001:-1000]].mean()) < 0.05 * static  # settled: 3rd s ≈ 4th s
+    assert trace["power_knee"][stance[:1001]].mean() > 1.2 * static  # the first second is not
 
 
 def test_slider_travel_is_the_hops_before_the_final_stance():
