@@ -278,6 +278,7 @@ def why(summary: dict) -> str:
         rows = summary[BOOM]
         cleared = ", ".join(f"{m} {100 * rows[m].get('cleared', 0.0):.0f} %" for m in MODES)
         static = {m: rows[m]["static_power"]["knee"] for m in ("cHS", "VS")}
+        hold = PhaseDetectorParams().stance_hold
         stance_change = percent_change(static["VS"], static["cHS"])
         switch = hs_ls_switch_time(BOOM_GAINS, RobotParams())
         travel = boom_switch_travel()
@@ -321,12 +322,13 @@ def why(summary: dict) -> str:
                 f" together only if its joint motors drew {needed * hops_vs / max(others['VS'], 1e-9):.1f}× what the"
                 " datasheet-motor model draws.",
                 f"* **Stance power on the boom.** After the hops the leg holds its stance for"
-                f" {PhaseDetectorParams().stance_hold:g} s (`stance_hold`, `docs/model.md`); VS commands low stiffness"
+                f" {hold:g} s (`stance_hold`, `docs/model.md`); VS commands low stiffness"
                 " there (Fig. 7d) and the bench reads each mode's static power once the slider is at its setting."
                 f" The knee's: cHS {static['cHS']:.2f} W, VS {static['VS']:.2f} W ({stance_change:+.0f} %; the paper:"
                 " ≈ −68 %). Held still, a drive draws its copper loss R·I², quadratic in the torque it holds"
                 " against the spring's, so a cut in the holding torque shows squared in the static power (the"
-                " torques are in `docs/model.md`, \"VS against cHS on the boom\"). After 1 s the stance is still settling;"
+                " torques are in `docs/model.md`, \"VS against cHS on the boom\")."
+                f" After {hold:g} s the stance is still settling;"
                 " it is static after about 3 s, and the variant \"stance held 4 s\" below reads the settled stance"
                 " (`docs/model.md`, \"How static the held stance is\")."]
     out += ["", "The modelling choices behind this are in `docs/model.md`."]
